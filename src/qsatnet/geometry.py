@@ -1,0 +1,143 @@
+"""Station geometry, visibility, elevation and slant range on a spherical Earth.
+
+For a satellite at radius a and a station at radius r_g with radial unit vector u_g, let
+p = r_sat . u_g (the projection of the satellite on the station's zenith). Then
+d^2 = a^2 + r_g^2 - 2 r_g p and sin E = (p - r_g) / d. Since sin E grows with p, the test
+E >= E_min is p >= p*_g with the closed-form threshold of :func:`projection_threshold_km`, so the
+visibility pass needs one dot product per (sample, satellite, station) and no trigonometry.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from qsatnet import constants as C
+
+
+def station_ecef_km(lat_deg: np.ndarray, lon_deg: np.ndarray, altitude_m: np.ndarray | None = None):
+    """Earth-fixed station positions on the spherical Earth.
+
+    Args:
+        lat_deg, lon_deg: ``(n_sta,)`` geocentric latitude and longitude, deg.
+        altitude_m: ``(n_sta,)`` height above the sphere, m (zeros if None).
+
+    Returns:
+        ``(unit, radius_km)``: ``(n_sta, 3)`` radial unit vectors and ``(n_sta,)`` radii, km.
+    """
+    lat = np.radians(np.asarray(lat_deg, dtype=float))
+    lon = np.radians(np.asarray(lon_deg, dtype=float))
+    unit = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], axis=-1)
+    alt_km = np.zeros_like(lat) if altitude_m is None else np.asarray(altitude_m, float) * 1e-3
+    return unit, C.EARTH_RADIUS_KM + alt_km
+
+
+def projection_threshold_km(orbit_radius_km: float, station_radius_km: np.ndarray, min_elevation_rad: float):
+    """Smallest projection p = r_sat . u_g at which the elevation reaches ``min_elevation_rad``.
+
+    Solves (p - r)^2 = sin^2 E (a^2 + r^2 - 2 r p) for p > r:
+    with q = p - r, q = -r s^2 + sqrt(r^2 s^4 + s^2 (a^2 - r^2)), s = sin E_min.
+
+    Returns:
+        ``(n_sta,)`` thresholds, km.
+    """
+    r = np.asarray(station_radius_km, dtype=float)
+    s2 = np.sin(min_elevation_rad) ** 2
+    a = orbit_radius_km
+    q = -r * s2 + np.sqrt(r**2 * s2**2 + s2 * (a**2 - r**2))
+    return r + q
+
+
+def elevation_and_range(p_km: np.ndarray, orbit_radius_km: float, station_radius_km: np.ndarray):
+    """Elevation and slant range from the zenith projection p.
+
+    Args:
+        p_km: ``(...)`` projections r_sat . u_g, km.
+        orbit_radius_km: satellite distance from the Earth's centre, km.
+        station_radius_km: ``(...)`` station distance from the centre, km (broadcasts with p).
+
+    Returns:
+        ``(elevation_rad, slant_km)``, each shaped like ``p_km``.
+    """
+    r = station_radius_km
+    d = np.sqrt(orbit_radius_km**2 + r**2 - 2.0 * r * p_km)
+    return np.arcsin(np.clip((p_km - r) / d, -1.0, 1.0)), d
+
+
+def slant_range_km(elevation_rad, altitude_km: float, earth_radius_km: float = C.EARTH_RADIUS_KM):
+    """Closed form d(E) = sqrt((R+h)^2 - R^2 cos^2 E) - R sin E (SPEC.md s.1), km."""
+    r = earth_radius_km
+    return np.sqrt((r + altitude_km) ** 2 - (r * np.cos(elevation_rad)) ** 2) - r * np.sin(elevation_rad)
+
+
+@numba.njit(cache=True)
+def _count_visible(sat_ecef_km, sta_unit, p_min_km):
+    n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
+    n_g = sta_unit.shape[0]
+    counts = np.zeros(n_t, np.int64)
+    for t in range(n_t):
+        c = 0
+        for s in range(n_s):
+            x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
+            for g in range(n_g):
+                if x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2] >= p_min_km[g]:
+                    c += 1
+        counts[t] = c
+    return counts
+
+
+@numba.njit(cache=True)
+def _fill_visible(sat_ecef_km, sta_unit, p_min_km, total, t_idx, s_idx, g_idx, p_out):
+    n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
+    n_g = sta_unit.shape[0]
+    k = 0
+    for t in range(n_t):
+        for s in range(n_s):
+            x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
+            for g in range(n_g):
+                p = x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2]
+                if p >= p_min_km[g]:
+                    t_idx[k] = t
+                    s_idx[k] = s
+                    g_idx[k] = g
+                    p_out[k] = p
+                    k += 1
+
+
+def visible_triples(sat_ecef_km: np.ndarray, sta_unit: np.ndarray, p_min_km: np.ndarray):
+    """Every (sample, satellite, station) with elevation >= the threshold.
+
+    Args:
+        sat_ecef_km: ``(n_time, n_sat, 3)`` Earth-fixed satellite positions, km.
+        sta_unit: ``(n_sta, 3)`` station radial unit vectors.
+        p_min_km: ``(n_sta,)`` projection thresholds from :func:`projection_threshold_km`.
+
+    Returns:
+        ``(t_idx, s_idx, g_idx, p_km)``, each ``(n_vis,)``, sorted by (t, s, g).
+    """
+    sat = np.ascontiguousarray(sat_ecef_km, dtype=np.float64)
+    unit = np.ascontiguousarray(sta_unit, dtype=np.float64)
+    pmin = np.ascontiguousarray(p_min_km, dtype=np.float64)
+    total = int(_count_visible(sat, unit, pmin).sum())
+    t_idx = np.empty(total, np.int32)
+    s_idx = np.empty(total, np.int32)
+    g_idx = np.empty(total, np.int32)
+    p = np.empty(total, np.float64)
+    _fill_visible(sat, unit, pmin, total, t_idx, s_idx, g_idx, p)
+    return t_idx, s_idx, g_idx, p
+
+
+def elevation_reference_rad(sat_ecef_km: np.ndarray, sta_ecef_km: np.ndarray):
+    """Slow, direct reference: elevation and range from the line-of-sight vector.
+
+    Args:
+        sat_ecef_km: ``(..., 3)`` satellite positions; sta_ecef_km: ``(..., 3)`` station positions.
+
+    Returns:
+        ``(elevation_rad, slant_km)``: E = pi/2 - angle(line of sight, local zenith).
+    """
+    los = sat_ecef_km - sta_ecef_km
+    d = np.linalg.norm(los, axis=-1)
+    zenith = sta_ecef_km / np.linalg.norm(sta_ecef_km, axis=-1, keepdims=True)
+    cos_zenith_angle = np.sum(los * zenith, axis=-1) / d
+    return np.pi / 2 - np.arccos(np.clip(cos_zenith_angle, -1, 1)), d

@@ -1,0 +1,137 @@
+"""Circular orbits: satellite elements and Earth-fixed positions over a time grid.
+
+Each plane k holds n_k satellites evenly phased in argument of latitude, u = 2 pi j / n_k at
+t = 0 (SPEC.md s.1). Positions follow the two-body circular orbit; an option adds J2 nodal
+precession of the RAAN. Earth-fixed coordinates rotate the inertial frame by the Greenwich angle
+w_E t (zero at t = 0) about z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from qsatnet import constants as C
+
+
+@dataclass(frozen=True)
+class Constellation:
+    """Per-satellite orbital elements of a constellation of circular orbits.
+
+    Attributes:
+        inclination_rad: ``(n_sat,)`` inclinations.
+        raan_rad: ``(n_sat,)`` right ascension of the ascending node at t = 0.
+        u0_rad: ``(n_sat,)`` argument of latitude at t = 0.
+        plane: ``(n_sat,)`` index of the plane each satellite belongs to.
+        semi_major_axis_km: orbit radius R_E + h.
+    """
+
+    inclination_rad: np.ndarray
+    raan_rad: np.ndarray
+    u0_rad: np.ndarray
+    plane: np.ndarray
+    semi_major_axis_km: float
+
+    @classmethod
+    def from_planes(cls, planes, altitude_km: float) -> Constellation:
+        """Build the constellation of :class:`qsatnet.scenario.OrbitPlane` values."""
+        inc, raan, u0, plane = [], [], [], []
+        for k, p in enumerate(planes):
+            j = np.arange(p.count)
+            inc.append(np.full(p.count, np.radians(p.inclination_deg)))
+            raan.append(np.full(p.count, np.radians(p.raan_deg)))
+            u0.append(2.0 * np.pi * j / p.count)
+            plane.append(np.full(p.count, k))
+        return cls(
+            np.concatenate(inc),
+            np.concatenate(raan),
+            np.concatenate(u0),
+            np.concatenate(plane).astype(np.int32),
+            C.EARTH_RADIUS_KM + altitude_km,
+        )
+
+    @property
+    def n_satellites(self) -> int:
+        return self.inclination_rad.shape[0]
+
+    @property
+    def mean_motion_rad_per_s(self) -> float:
+        """n = sqrt(mu / a^3)."""
+        return float(np.sqrt(C.MU_EARTH_KM3_PER_S2 / self.semi_major_axis_km**3))
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * np.pi / self.mean_motion_rad_per_s
+
+    def raan_rate_rad_per_s(self) -> np.ndarray:
+        """J2 nodal precession dO/dt = -3/2 n J2 (R_E / a)^2 cos i for circular orbits, ``(n_sat,)``.
+
+        References: Vallado, Fundamentals of Astrodynamics and Applications, eq. 9-41 (e = 0).
+        """
+        n = self.mean_motion_rad_per_s
+        ratio = C.EARTH_RADIUS_KM / self.semi_major_axis_km
+        return -1.5 * n * C.J2_EARTH * ratio**2 * np.cos(self.inclination_rad)
+
+    def positions_eci_km(self, t_s: np.ndarray, j2: bool = False) -> np.ndarray:
+        """Inertial positions of every satellite at every time.
+
+        Args:
+            t_s: ``(n_time,)`` times since epoch, s.
+            j2: add J2 nodal precession.
+
+        Returns:
+            ``(n_time, n_sat, 3)`` positions, inertial frame, km.
+        """
+        t = np.asarray(t_s, dtype=float)[:, None]
+        return self._eci(t, slice(None), j2)
+
+    def positions_ecef_km(self, t_s: np.ndarray, j2: bool = False) -> np.ndarray:
+        """Earth-fixed positions of every satellite at every time, ``(n_time, n_sat, 3)`` km."""
+        t = np.asarray(t_s, dtype=float)[:, None]
+        return _to_ecef(self._eci(t, slice(None), j2), t)
+
+    def positions_ecef_at_km(self, t_s: np.ndarray, sat: np.ndarray, j2: bool = False) -> np.ndarray:
+        """Earth-fixed positions of satellite ``sat[k]`` at ``t_s[k]``.
+
+        Args:
+            t_s: ``(n,)`` times, s; sat: ``(n,)`` satellite indices.
+
+        Returns:
+            ``(n, 3)`` positions, km.
+        """
+        t = np.asarray(t_s, dtype=float)
+        return _to_ecef(self._eci(t, np.asarray(sat), j2), t)
+
+    def _eci(self, t: np.ndarray, sel, j2: bool) -> np.ndarray:
+        # r = a [cos u cos O - sin u cos i sin O, cos u sin O + sin u cos i cos O, sin u sin i]
+        inc = self.inclination_rad[sel]
+        u = self.u0_rad[sel] + self.mean_motion_rad_per_s * t
+        raan = self.raan_rad[sel]
+        if j2:
+            raan = raan + self.raan_rate_rad_per_s()[sel] * t
+        cos_u, sin_u = np.cos(u), np.sin(u)
+        cos_o, sin_o = np.cos(raan), np.sin(raan)
+        cos_i, sin_i = np.cos(inc), np.sin(inc)
+        a = self.semi_major_axis_km
+        out = np.empty(np.broadcast_shapes(u.shape, raan.shape) + (3,))
+        out[..., 0] = a * (cos_u * cos_o - sin_u * cos_i * sin_o)
+        out[..., 1] = a * (cos_u * sin_o + sin_u * cos_i * cos_o)
+        out[..., 2] = a * (sin_u * sin_i)
+        return out
+
+
+def _to_ecef(r_eci: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Rotate inertial positions ``(..., 3)`` by the Greenwich angle w_E t about z (in place)."""
+    theta = C.EARTH_ROTATION_RAD_PER_S * t
+    c, s = np.cos(theta), np.sin(theta)
+    x, y = r_eci[..., 0].copy(), r_eci[..., 1].copy()
+    r_eci[..., 0] = c * x + s * y
+    r_eci[..., 1] = -s * x + c * y
+    return r_eci
+
+
+def time_grid_s(duration_s: float, step_s: float) -> np.ndarray:
+    """Sample times t = 0, step, ... strictly below ``duration_s``, ``(n_time,)`` s."""
+    n = int(np.ceil(duration_s / step_s - 1e-9))
+    return np.arange(n) * step_s

@@ -1,0 +1,296 @@
+"""One simulated day: geometry -> links -> schedule -> the day metric (SPEC.md s.1-6).
+
+The day is processed in chunks of samples so that memory stays bounded for large
+constellations: each chunk finds the visible (sample, satellite, station) triples, builds every
+candidate link (satellite, station pair) with its rate, schedules each sample, and keeps only the
+scheduled links. The metrics are computed from the scheduled links at the end.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numba
+import numpy as np
+
+from qsatnet import link, source
+from qsatnet.geometry import (
+    elevation_and_range,
+    projection_threshold_km,
+    station_ecef_km,
+    visible_triples,
+)
+from qsatnet.orbits import Constellation, time_grid_s
+from qsatnet.scenario import Scenario
+from qsatnet.schedule import schedule
+from qsatnet.stations import Stations, load_stations
+
+# Upper bound on candidate links held in memory at once (~20 bytes each).
+_MAX_LINKS_PER_BATCH = 4_000_000
+# Samples whose geometry is computed together (the position array is (chunk, n_sat, 3)).
+_SAMPLES_PER_CHUNK = 360
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """The day metric and its companions (SPEC.md s.6).
+
+    Attributes:
+        rate_epr_per_s: day-average of the summed rates of the scheduled links, pairs/s.
+        mean_fidelity: rate-weighted mean fidelity of the scheduled links (NaN if none).
+        coverage: share of samples with at least one scheduled link.
+        pairs_served: number of distinct station pairs served at least once.
+        handovers: number of times a station pair served at two consecutive samples changed
+            its serving satellite.
+        samples, satellites, stations: sizes of the scenario.
+        scheduler: the scheduler used.
+        pair_a, pair_b: ``(n_pairs,)`` station indices (a < b) of every pair served.
+        pair_rate_epr_per_s: ``(n_pairs,)`` day-average rate of each of those pairs, pairs/s.
+        station_names: names of the stations, indexed like ``pair_a``/``pair_b``.
+        wall_s: wall time of the simulation, s.
+    """
+
+    rate_epr_per_s: float
+    mean_fidelity: float
+    coverage: float
+    pairs_served: int
+    handovers: int
+    samples: int
+    satellites: int
+    stations: int
+    scheduler: str
+    pair_a: np.ndarray
+    pair_b: np.ndarray
+    pair_rate_epr_per_s: np.ndarray
+    station_names: tuple[str, ...]
+    wall_s: float
+
+    def pair_rates(self) -> dict[tuple[str, str], float]:
+        """Day-average rate of every served pair, keyed by station names."""
+        names = self.station_names
+        return {
+            (names[a], names[b]): float(r)
+            for a, b, r in zip(self.pair_a, self.pair_b, self.pair_rate_epr_per_s)
+        }
+
+    def summary(self) -> dict:
+        """The scalar figures, JSON-ready."""
+        return {
+            "rate_epr_per_s": self.rate_epr_per_s,
+            "mean_fidelity": None if np.isnan(self.mean_fidelity) else self.mean_fidelity,
+            "coverage": self.coverage,
+            "pairs_served": self.pairs_served,
+            "handovers": self.handovers,
+            "samples": self.samples,
+            "satellites": self.satellites,
+            "stations": self.stations,
+            "scheduler": self.scheduler,
+            "wall_s": self.wall_s,
+        }
+
+
+@lru_cache(maxsize=8)
+def _cached_stations(spec: str, seed: int, count: int) -> Stations:
+    return load_stations(spec, seed=seed, count=count)
+
+
+def scenario_stations(scenario: Scenario) -> Stations:
+    """The station set a scenario names (loaded once per process)."""
+    return _cached_stations(scenario.stations, scenario.station_seed, scenario.station_count)
+
+
+@dataclass(frozen=True)
+class _PairModel:
+    succ: np.ndarray  # (5, 5) P_succ coefficients, [i, k] -> eta_a^i eta_b^k
+    phi: np.ndarray  # (5, 5) unnormalised <Phi+|rho|Phi+> coefficients
+    repetition_rate_hz: float
+
+
+def _pair_model(scenario: Scenario) -> _PairModel:
+    p_dark = source.dark_click_probability(
+        scenario.sky_radiance_uw_per_cm2_sr_nm * 1e-6 / 1e-4 / 1e-9,
+        scenario.fov_sr,
+        scenario.rx_radius_m,
+        scenario.filter_bandwidth_nm * 1e-9,
+        scenario.detection_window_ns * 1e-9,
+        scenario.wavelength_nm * 1e-9,
+    )
+    amplitudes = source.fock_amplitudes(scenario.mean_photon_number, scenario.amplitude_normalization)
+    # Every station shares one sky radiance, so the pair's larger P_d is that common value.
+    succ, phi = source.pair_polynomials(amplitudes, p_dark)
+    return _PairModel(
+        np.ascontiguousarray(succ, np.float64),
+        np.ascontiguousarray(phi, np.float64),
+        scenario.repetition_rate_hz,
+    )
+
+
+@numba.njit(cache=True)
+def _poly2(c, x, y):
+    # Horner in both variables: sum_ik c[i, k] x^i y^k.
+    acc = 0.0
+    for i in range(c.shape[0] - 1, -1, -1):
+        row = 0.0
+        for k in range(c.shape[1] - 1, -1, -1):
+            row = row * y + c[i, k]
+        acc = acc * x + row
+    return acc
+
+
+@numba.njit(cache=True)
+def _group_starts(t_idx, s_idx):
+    n = t_idx.shape[0]
+    starts = [0]
+    for k in range(1, n):
+        if t_idx[k] != t_idx[k - 1] or s_idx[k] != s_idx[k - 1]:
+            starts.append(k)
+    starts.append(n)
+    return np.array(starts, np.int64)
+
+
+@numba.njit(cache=True)
+def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
+    # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
+    n_groups = starts.shape[0] - 1
+    total = 0
+    for q in range(n_groups):
+        m = starts[q + 1] - starts[q]
+        total += m * (m - 1) // 2
+    lt = np.empty(total, np.int32)
+    ls = np.empty(total, np.int32)
+    la = np.empty(total, np.int32)
+    lb = np.empty(total, np.int32)
+    lr = np.empty(total, np.float64)
+    k = 0
+    for q in range(n_groups):
+        lo, hi = starts[q], starts[q + 1]
+        for i in range(lo, hi):
+            for j in range(i + 1, hi):
+                p = _poly2(succ, eta[i], eta[j])
+                r = rep_hz * p
+                if r < min_rate:
+                    continue
+                if min_fid > 0.0 and _poly2(phi, eta[i], eta[j]) < min_fid * p:
+                    continue
+                lt[k] = t_idx[i]
+                ls[k] = s_idx[i]
+                la[k] = g_idx[i]
+                lb[k] = g_idx[j]
+                lr[k] = r
+                k += 1
+    return lt[:k], ls[:k], la[:k], lb[:k], lr[:k]
+
+
+def candidate_links(scenario: Scenario, stations: Stations, t_s: np.ndarray, constellation=None):
+    """Every candidate link at the given sample times.
+
+    Returns:
+        ``(t, sat, a, b, rate)`` arrays of shape ``(n_links,)``: the local sample index into
+        ``t_s``, satellite, stations a < b, and rate in pairs/s; sorted by (t, sat, a, b).
+    """
+    const = constellation or Constellation.from_planes(scenario.orbits, scenario.altitude_km)
+    model = _pair_model(scenario)
+    unit, radius = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)
+    p_min = projection_threshold_km(
+        const.semi_major_axis_km, radius, np.radians(scenario.min_elevation_deg)
+    )
+    sat = const.positions_ecef_km(t_s, scenario.j2)
+    t_idx, s_idx, g_idx, p = visible_triples(sat, unit, p_min)
+    elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g_idx])
+    eta = link.transmissivity(elev, slant, scenario)
+    starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
+    return _build_links(
+        starts, t_idx, s_idx, g_idx, eta, model.succ, model.phi,
+        model.repetition_rate_hz, scenario.min_rate_epr_per_s, scenario.min_fidelity,
+    )
+
+
+def simulate(scenario: Scenario, stations: Stations | None = None) -> SimulationResult:
+    """Simulate one day of the scenario and schedule every sample.
+
+    Args:
+        scenario: the scenario.
+        stations: the station set; by default the one the scenario names.
+
+    Returns:
+        The frozen :class:`SimulationResult`.
+    """
+    start = time.perf_counter()
+    stations = stations if stations is not None else scenario_stations(scenario)
+    const = Constellation.from_planes(scenario.orbits, scenario.altitude_km)
+    n_sat, n_sta = const.n_satellites, len(stations)
+    t_all = time_grid_s(scenario.duration_s, scenario.step_s)
+    n_t = t_all.shape[0]
+    chosen = []  # per batch: (t, sat, a, b, rate) of scheduled links
+    for lo in range(0, n_t, _SAMPLES_PER_CHUNK):
+        t_chunk = t_all[lo : lo + _SAMPLES_PER_CHUNK]
+        lt, ls, la, lb, lr = candidate_links(scenario, stations, t_chunk, const)
+        offsets = np.searchsorted(lt, np.arange(t_chunk.shape[0] + 1)).astype(np.int64)
+        # Schedule in batches of whole samples so that memory stays bounded.
+        b0 = 0
+        while b0 < t_chunk.shape[0]:
+            b1 = int(np.searchsorted(offsets, offsets[b0] + _MAX_LINKS_PER_BATCH, side="right")) - 1
+            b1 = min(max(b1, b0 + 1), t_chunk.shape[0])
+            sl = slice(offsets[b0], offsets[b1])
+            mask = schedule(
+                offsets[b0 : b1 + 1] - offsets[b0], ls[sl], la[sl], lb[sl], lr[sl],
+                n_sat, n_sta, scenario.scheduler,
+            )
+            chosen.append(
+                (lt[sl][mask] + lo, ls[sl][mask], la[sl][mask], lb[sl][mask], lr[sl][mask])
+            )
+            b0 = b1
+    t, s, a, b, r = (np.concatenate([c[i] for c in chosen]) for i in range(5))
+    return _metrics(scenario, stations, const, t, s, a, b, r, n_t, start)
+
+
+def _metrics(scenario, stations, const, t, s, a, b, r, n_t, start) -> SimulationResult:
+    """Day metric and companions from the scheduled links ``(n_sched,)`` each."""
+    model = _pair_model(scenario)
+    n_sta = len(stations)
+    total = float(r.sum())
+    if r.size:
+        # Recover each link's transmissivities from its geometry at its own sample.
+        t_s = time_grid_s(scenario.duration_s, scenario.step_s)[t]
+        fid = _link_fidelity(scenario, stations, const, model, t_s, s, a, b)
+        mean_fid = float(np.sum(r * fid) / total)
+    else:
+        mean_fid = float("nan")
+    pair_key = a.astype(np.int64) * n_sta + b
+    keys, inverse = np.unique(pair_key, return_inverse=True)
+    pair_rate = np.bincount(inverse, weights=r, minlength=keys.size) / n_t
+    # Handovers: the same pair served at consecutive samples by a different satellite.
+    order = np.lexsort((t, pair_key))
+    pk, tt, ss = pair_key[order], t[order], s[order]
+    handovers = int(np.sum((pk[1:] == pk[:-1]) & (tt[1:] == tt[:-1] + 1) & (ss[1:] != ss[:-1])))
+    return SimulationResult(
+        rate_epr_per_s=total / n_t,
+        mean_fidelity=mean_fid,
+        coverage=float(np.unique(t).size / n_t),
+        pairs_served=int(keys.size),
+        handovers=handovers,
+        samples=n_t,
+        satellites=const.n_satellites,
+        stations=n_sta,
+        scheduler=scenario.scheduler,
+        pair_a=(keys // n_sta).astype(np.int32),
+        pair_b=(keys % n_sta).astype(np.int32),
+        pair_rate_epr_per_s=pair_rate,
+        station_names=tuple(stations.names),
+        wall_s=time.perf_counter() - start,
+    )
+
+
+def _link_fidelity(scenario, stations, const, model, t_s, s, a, b) -> np.ndarray:
+    """Fidelity of the links (t_s, s, a, b), each ``(n,)``, recomputed from their geometry."""
+    sat = const.positions_ecef_at_km(t_s, s, scenario.j2)
+    unit, radius = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)
+    etas = []
+    for g in (a, b):
+        p = np.einsum("ij,ij->i", sat, unit[g])
+        elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g])
+        etas.append(link.transmissivity(elev, slant, scenario))
+    _, fid = source.evaluate_pair(model.succ, model.phi, etas[0], etas[1])
+    return fid

@@ -1,0 +1,489 @@
+"""Entangled-photon source, background noise, heralding probability and fidelity.
+
+The model is that of the qsatnet specification (SPEC.md section 4). A polarisation-entangled SPDC
+source is two independent two-mode squeezed vacua, one for H and one for V, each truncated at two
+photons per mode. The four modes HA, VA (towards station A) and HB, VB (towards station B) cross
+pure-loss channels of transmissivity ``eta_a`` and ``eta_b``, and fall on four threshold detectors
+that also fire on a background count with probability ``P_d`` per detection window. A pair is
+heralded when exactly one detector clicks on each side.
+
+Two evaluation paths are provided:
+
+* :func:`heralded_state_reference` and :func:`success_and_fidelity_reference` build the state
+  literally (beam-splitter amplitudes, environment modes, partial trace) for one link. They are slow
+  and serve as the test reference.
+* :func:`pair_polynomials` expands the same enumeration symbolically: for fixed amplitudes and
+  ``P_d``, both the heralding probability and the unnormalised overlap with Phi+ are polynomials of
+  degree at most 4 in ``eta_a`` and in ``eta_b``. :func:`evaluate_pair` evaluates them by Horner's
+  rule over arrays of links of any shape.
+
+Both paths share the two-qubit basis order HH, HV, VH, VV, where the first letter is the
+polarisation seen at station A and the second the one seen at station B.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qsatnet import constants
+from qsatnet.errors import QsatnetError
+
+NORMALIZATIONS = ("physical", "legacy")
+
+# Largest photon number kept per source mode (SPEC.md section 4): c_0, c_1, c_2.
+MAX_PHOTONS_PER_MODE = 2
+
+# Highest power of eta_a (or eta_b) in the heralding polynomials: two modes per side, each with at
+# most MAX_PHOTONS_PER_MODE photons.
+POLY_DEGREE = 2 * MAX_PHOTONS_PER_MODE
+
+# Received photon numbers (HA, HB, VA, VB) that put exactly one photon on each side, mapped to
+# their index in the basis HH, HV, VH, VV.
+_SINGLE_PHOTON_PATTERNS = {
+    (1, 1, 0, 0): 0,  # HH
+    (1, 0, 0, 1): 1,  # HV
+    (0, 1, 1, 0): 2,  # VH
+    (0, 0, 1, 1): 3,  # VV
+}
+_PATTERN_INDEX = {("H", "H"): 0, ("H", "V"): 1, ("V", "H"): 2, ("V", "V"): 3}
+
+
+def dark_click_probability(
+    sky_radiance_w_per_m2_sr_m: float = constants.SKY_RADIANCE_W_PER_M2_SR_M,
+    fov_sr: float = constants.FOV_SR,
+    rx_radius_m: float = constants.RX_RADIUS_M,
+    filter_bandwidth_m: float = constants.FILTER_BANDWIDTH_M,
+    detection_window_s: float = constants.DETECTION_WINDOW_S,
+    wavelength_m: float = constants.WAVELENGTH_M,
+) -> float:
+    """Background click probability of one detector in one detection window.
+
+    P_d = H_sky * Omega_fov * (pi r_rx^2) * dlambda * dt / (h c / lambda): the number of sky photons
+    collected by the receiver in one window, which is also the click probability as long as it is
+    much smaller than one (about 1.17e-5 with the defaults).
+
+    Args:
+        sky_radiance_w_per_m2_sr_m: spectral sky radiance H_sky, W m^-2 sr^-1 m^-1.
+        fov_sr: receiver field of view Omega_fov, sr.
+        rx_radius_m: ground aperture radius r_rx, m.
+        filter_bandwidth_m: spectral filter width dlambda, m.
+        detection_window_s: detection window dt, s.
+        wavelength_m: photon wavelength lambda, m.
+
+    Returns:
+        P_d, dimensionless, in [0, 1).
+
+    Raises:
+        QsatnetError: if an argument is negative or not finite, the wavelength is not positive, or
+            the result is not below 1.
+
+    References:
+        SPEC.md section 4 (Detection).
+    """
+    args = {
+        "sky_radiance_w_per_m2_sr_m": sky_radiance_w_per_m2_sr_m,
+        "fov_sr": fov_sr,
+        "rx_radius_m": rx_radius_m,
+        "filter_bandwidth_m": filter_bandwidth_m,
+        "detection_window_s": detection_window_s,
+    }
+    for name, value in args.items():
+        if not (math.isfinite(value) and value >= 0.0):
+            raise QsatnetError(f"{name} = {value!r} must be a finite number >= 0")
+    if not (math.isfinite(wavelength_m) and wavelength_m > 0.0):
+        raise QsatnetError(f"wavelength_m = {wavelength_m!r} must be a finite number > 0")
+    photon_energy_j = constants.PLANCK_J_S * constants.SPEED_OF_LIGHT_M_PER_S / wavelength_m
+    collected_energy_j = (
+        sky_radiance_w_per_m2_sr_m
+        * fov_sr
+        * math.pi
+        * rx_radius_m**2
+        * filter_bandwidth_m
+        * detection_window_s
+    )
+    p_dark = collected_energy_j / photon_energy_j
+    if p_dark >= 1.0:
+        raise QsatnetError(
+            f"background click probability {p_dark:.3g} is >= 1: the linear photon-count model "
+            "does not hold; reduce the sky radiance, field of view, bandwidth or window"
+        )
+    return float(p_dark)
+
+
+def fock_amplitudes(mean_photon_number: float, normalization: str = "physical") -> np.ndarray:
+    """Photon-number amplitudes of one truncated two-mode squeezed vacuum.
+
+    c_n = sqrt(N_s^n / (N_s + 1)^(n+1)) for n = 0, 1, 2, then normalised:
+
+    * ``"physical"``: divide by sqrt(c_0^2 + c_1^2 + c_2^2), so that the truncated two-mode state
+      sum_n c_n |n, n> has unit norm.
+    * ``"legacy"``: the sequential rule of a published code of this model family,
+      c_0' = c_0 / (c_0 + c_1 + c_2), then c_1' = c_1 / (c_0' + c_1 + c_2), then
+      c_2' = c_2 / (c_0' + c_1' + c_2). The result is not of unit norm; for N_s = 0.0078 its
+      single-pair probability 2 c_0'^2 c_1'^2 is 0.012591.
+
+    Args:
+        mean_photon_number: mean photon number per mode and pulse N_s, >= 0.
+        normalization: ``"physical"`` or ``"legacy"``.
+
+    Returns:
+        ``(3,)`` float64 array (c_0, c_1, c_2).
+
+    Raises:
+        QsatnetError: if ``normalization`` is unknown or ``mean_photon_number`` is negative or not
+            finite.
+
+    References:
+        SPEC.md section 4 (Source, ``amplitude_normalization``).
+    """
+    if normalization not in NORMALIZATIONS:
+        raise QsatnetError(
+            f"amplitude normalization {normalization!r} is unknown; use one of {NORMALIZATIONS}"
+        )
+    n_s = mean_photon_number
+    if not (math.isfinite(n_s) and n_s >= 0.0):
+        raise QsatnetError(f"mean photon number {n_s!r} must be a finite number >= 0")
+    c = np.array(
+        [math.sqrt(n_s**n / (n_s + 1.0) ** (n + 1)) for n in range(MAX_PHOTONS_PER_MODE + 1)]
+    )
+    if normalization == "physical":
+        return c / math.sqrt(float(np.sum(c**2)))
+    c0 = c[0] / (c[0] + c[1] + c[2])
+    c1 = c[1] / (c0 + c[1] + c[2])
+    c2 = c[2] / (c0 + c1 + c[2])
+    return np.array([c0, c1, c2])
+
+
+def _check_amplitudes(amplitudes) -> np.ndarray:
+    c = np.asarray(amplitudes, dtype=np.float64)
+    if c.shape != (MAX_PHOTONS_PER_MODE + 1,) or not np.all(np.isfinite(c)) or np.any(c < 0):
+        raise QsatnetError(
+            f"amplitudes {amplitudes!r} must be three finite non-negative numbers (c0, c1, c2); "
+            "build them with fock_amplitudes()"
+        )
+    return c
+
+
+def _check_probability(name: str, value: float, *, below_one: bool = False) -> float:
+    upper_ok = value < 1.0 if below_one else value <= 1.0
+    if not (math.isfinite(value) and value >= 0.0 and upper_ok):
+        interval = "[0, 1)" if below_one else "[0, 1]"
+        raise QsatnetError(f"{name} = {value!r} is outside {interval}")
+    return float(value)
+
+
+def _one_side_clicks(n_h: int, n_v: int, p_dark: float) -> dict[str, float]:
+    """Single-click outcomes of one side's two threshold detectors.
+
+    Returns the probability of each outcome "only the H detector clicks" / "only the V detector
+    clicks", given ``n_h`` and ``n_v`` photons arriving; outcomes with zero or two clicks are absent.
+    """
+    if n_h >= 1 and n_v >= 1:
+        return {}
+    if n_h >= 1:
+        return {"H": 1.0 - p_dark}
+    if n_v >= 1:
+        return {"V": 1.0 - p_dark}
+    # Nothing arrived: one detector fires on background, the other stays silent.
+    return {"H": p_dark * (1.0 - p_dark), "V": p_dark * (1.0 - p_dark)}
+
+
+def heralded_state_reference(eta_a: float, eta_b: float, p_dark: float, amplitudes) -> np.ndarray:
+    """Unnormalised heralded two-qubit state of one link, built literally (slow reference).
+
+    Steps (1)-(4) of SPEC.md section 4. The source state is
+    sum_{n,m} c_n c_m |n>_HA |n>_HB |m>_VA |m>_VB. Each mode meets a beam splitter of
+    transmissivity eta; k of its N photons survive with amplitude
+    sqrt(binom(N, k) eta^k (1 - eta)^(N - k)), and the other N - k go to that mode's environment.
+    Amplitudes are collected per (received photon numbers, environment state); tracing out the
+    environment leaves coherence only between terms with the same environment state.
+
+    The block with exactly one photon per side gives the 4x4 matrix, weighted by (1 - P_d)^2 for
+    the two silent detectors. Every other received configuration that produces exactly one click
+    per side (several photons in one mode, or no photon on a side and one background click there)
+    adds its probability to the diagonal entry of the click pattern it shows.
+
+    Args:
+        eta_a: transmissivity of both modes towards station A, in [0, 1].
+        eta_b: transmissivity of both modes towards station B, in [0, 1].
+        p_dark: background click probability per detector and window, in [0, 1).
+        amplitudes: ``(3,)`` amplitudes (c_0, c_1, c_2), e.g. from :func:`fock_amplitudes`.
+
+    Returns:
+        ``(4, 4)`` real symmetric matrix in the basis HH, HV, VH, VV (A's polarisation first). Its
+        trace is the heralding probability P_succ.
+
+    Raises:
+        QsatnetError: if an argument is out of range.
+
+    References:
+        SPEC.md section 4 (Fidelity, steps (1)-(4)).
+    """
+    eta_a = _check_probability("eta_a", eta_a)
+    eta_b = _check_probability("eta_b", eta_b)
+    p_dark = _check_probability("p_dark", p_dark, below_one=True)
+    c = _check_amplitudes(amplitudes)
+
+    # Mode order (HA, HB, VA, VB): the H pair feeds modes 0 and 1, the V pair modes 2 and 3.
+    etas = (eta_a, eta_b, eta_a, eta_b)
+    # state[(received photon numbers)][(environment photon numbers)] = amplitude
+    state: dict[tuple[int, ...], dict[tuple[int, ...], float]] = {}
+    for n, m in itertools.product(range(MAX_PHOTONS_PER_MODE + 1), repeat=2):
+        emitted = (n, n, m, m)
+        for received in itertools.product(*(range(k + 1) for k in emitted)):
+            amplitude = c[n] * c[m]
+            for k, n_mode, eta in zip(received, emitted, etas):
+                amplitude *= math.sqrt(math.comb(n_mode, k) * eta**k * (1.0 - eta) ** (n_mode - k))
+            environment = tuple(n_mode - k for n_mode, k in zip(emitted, received))
+            branches = state.setdefault(received, {})
+            branches[environment] = branches.get(environment, 0.0) + amplitude
+
+    rho = np.zeros((4, 4))
+    environments = {env for received in _SINGLE_PHOTON_PATTERNS for env in state[received]}
+    for env in environments:
+        psi = np.zeros(4)
+        for received, index in _SINGLE_PHOTON_PATTERNS.items():
+            psi[index] = state[received].get(env, 0.0)
+        rho += (1.0 - p_dark) ** 2 * np.outer(psi, psi)
+
+    for received, branches in state.items():
+        if received in _SINGLE_PHOTON_PATTERNS:
+            continue
+        probability = sum(a * a for a in branches.values())
+        n_ha, n_hb, n_va, n_vb = received
+        side_a = _one_side_clicks(n_ha, n_va, p_dark)
+        side_b = _one_side_clicks(n_hb, n_vb, p_dark)
+        for pol_a, p_a in side_a.items():
+            for pol_b, p_b in side_b.items():
+                index = _PATTERN_INDEX[pol_a, pol_b]
+                rho[index, index] += probability * p_a * p_b
+    return rho
+
+
+def success_and_fidelity_reference(
+    eta_a: float, eta_b: float, p_dark: float, amplitudes
+) -> tuple[float, float]:
+    """Heralding probability and fidelity of one link, from the literal state (slow reference).
+
+    P_succ = Tr rho and F = <Phi+|rho|Phi+> / P_succ with Phi+ = (|HH> + |VV>) / sqrt(2), where rho
+    is :func:`heralded_state_reference`.
+
+    Args:
+        eta_a: transmissivity towards station A, in [0, 1].
+        eta_b: transmissivity towards station B, in [0, 1].
+        p_dark: background click probability per detector and window, in [0, 1).
+        amplitudes: ``(3,)`` amplitudes (c_0, c_1, c_2).
+
+    Returns:
+        ``(p_succ, fidelity)``: heralding probability per pulse and fidelity with Phi+ (NaN when
+        p_succ is 0).
+
+    References:
+        SPEC.md section 4 (Success; Fidelity, step (5)).
+    """
+    rho = heralded_state_reference(eta_a, eta_b, p_dark, amplitudes)
+    p_succ = float(np.trace(rho))
+    phi_plus = np.array([1.0, 0.0, 0.0, 1.0]) / math.sqrt(2.0)
+    overlap = float(phi_plus @ rho @ phi_plus)
+    fidelity = overlap / p_succ if p_succ > 0.0 else math.nan
+    return p_succ, fidelity
+
+
+def _loss_polynomial(kept: int, lost: int) -> np.ndarray:
+    """Coefficients in powers of eta of eta^kept (1 - eta)^lost, as a ``(POLY_DEGREE + 1,)`` array."""
+    coeffs = np.zeros(POLY_DEGREE + 1)
+    for j in range(lost + 1):
+        coeffs[kept + j] = math.comb(lost, j) * (-1.0) ** j
+    return coeffs
+
+
+def pair_polynomials(amplitudes, p_dark: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact polynomial coefficients of P_succ and of the unnormalised Phi+ overlap.
+
+    For fixed amplitudes and P_d,
+
+        P_succ(eta_a, eta_b) = sum_{i,k} succ[i, k] eta_a^i eta_b^k,
+        <Phi+|rho|Phi+>(eta_a, eta_b) = sum_{i,k} phi[i, k] eta_a^i eta_b^k,
+
+    with i, k = 0..4, and F = <Phi+|rho|Phi+> / P_succ. The coefficients come from the enumeration
+    of :func:`heralded_state_reference` done symbolically: a term of the state with received
+    photons (k_HA, k_HB, k_VA, k_VB) and environment photons (e_HA, e_HB, e_VA, e_VB) carries
+    sqrt(eta_a^(k_HA+k_VA) (1-eta_a)^(e_HA+e_VA) eta_b^(k_HB+k_VB) (1-eta_b)^(e_HB+e_VB)) times a
+    constant. Terms that interfere share their environment and, being all in the one-photon-per-side
+    block, their received totals, so each product of amplitudes is a constant times
+    eta_a^p (1-eta_a)^q eta_b^r (1-eta_b)^s, expanded here binomially. No fit is involved.
+
+    Args:
+        amplitudes: ``(3,)`` amplitudes (c_0, c_1, c_2), e.g. from :func:`fock_amplitudes`.
+        p_dark: background click probability per detector and window, in [0, 1).
+
+    Returns:
+        ``(succ, phi)``: two ``(5, 5)`` C-contiguous float64 arrays; entry ``[i, k]`` multiplies
+        ``eta_a**i * eta_b**k``.
+
+    Raises:
+        QsatnetError: if an argument is out of range.
+
+    References:
+        SPEC.md section 4 (Success; Fidelity).
+    """
+    p_dark = _check_probability("p_dark", p_dark, below_one=True)
+    c = _check_amplitudes(amplitudes)
+    succ = np.zeros((POLY_DEGREE + 1, POLY_DEGREE + 1))
+    phi = np.zeros_like(succ)
+    # Per-pattern contribution to <Phi+|.|Phi+>: HH and VV diagonal entries count one half.
+    phi_weight = np.array([0.5, 0.0, 0.0, 0.5])
+
+    # Block terms grouped by environment: env -> (constant amplitudes in basis order, side totals).
+    block: dict[tuple[int, ...], tuple[np.ndarray, tuple[int, int]]] = {}
+    for n, m in itertools.product(range(MAX_PHOTONS_PER_MODE + 1), repeat=2):
+        emitted = (n, n, m, m)
+        for received in itertools.product(*(range(k + 1) for k in emitted)):
+            environment = tuple(e - k for e, k in zip(emitted, received))
+            constant = (
+                c[n]
+                * c[m]
+                * math.sqrt(math.prod(math.comb(e, k) for e, k in zip(emitted, received)))
+            )
+            kept_a, kept_b = received[0] + received[2], received[1] + received[3]
+            lost_a, lost_b = environment[0] + environment[2], environment[1] + environment[3]
+            if received in _SINGLE_PHOTON_PATTERNS:
+                amps, _ = block.setdefault(environment, (np.zeros(4), (lost_a, lost_b)))
+                amps[_SINGLE_PHOTON_PATTERNS[received]] += constant
+                continue
+            side_a = _one_side_clicks(received[0], received[2], p_dark)
+            side_b = _one_side_clicks(received[1], received[3], p_dark)
+            weights = np.zeros(4)
+            for pol_a, p_a in side_a.items():
+                for pol_b, p_b in side_b.items():
+                    weights[_PATTERN_INDEX[pol_a, pol_b]] += p_a * p_b
+            if not weights.any():
+                continue
+            shape = np.outer(_loss_polynomial(kept_a, lost_a), _loss_polynomial(kept_b, lost_b))
+            probability = constant**2
+            succ += probability * weights.sum() * shape
+            phi += probability * (phi_weight @ weights) * shape
+
+    for amps, (lost_a, lost_b) in block.values():
+        # One photon kept on each side, so every block term shares eta_a eta_b.
+        shape = np.outer(_loss_polynomial(1, lost_a), _loss_polynomial(1, lost_b))
+        rho = (1.0 - p_dark) ** 2 * np.outer(amps, amps)
+        succ += np.trace(rho) * shape
+        phi += 0.5 * (rho[0, 0] + rho[3, 3] + 2.0 * rho[0, 3]) * shape
+    return np.ascontiguousarray(succ), np.ascontiguousarray(phi)
+
+
+def _horner2d(coeffs: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """sum_{i,k} coeffs[i, k] x^i y^k for broadcastable float arrays x, y."""
+    degree_x, degree_y = coeffs.shape[0] - 1, coeffs.shape[1] - 1
+    total = None
+    for i in range(degree_x, -1, -1):
+        row = np.full_like(y, coeffs[i, degree_y])
+        for k in range(degree_y - 1, -1, -1):
+            row *= y
+            row += coeffs[i, k]
+        if total is None:
+            total = np.broadcast_to(row, np.broadcast_shapes(x.shape, y.shape)).copy()
+        else:
+            total *= x
+            total += row
+    return total
+
+
+def evaluate_pair(succ: np.ndarray, phi: np.ndarray, eta_a, eta_b) -> tuple[np.ndarray, np.ndarray]:
+    """Heralding probability and fidelity for many links from :func:`pair_polynomials`.
+
+    Args:
+        succ: ``(5, 5)`` coefficients of P_succ, ``[i, k]`` multiplying ``eta_a**i * eta_b**k``.
+        phi: ``(5, 5)`` coefficients of the unnormalised Phi+ overlap, same convention.
+        eta_a: transmissivities towards station A, any shape, values in [0, 1] (NaN allowed for
+            invalid links; it propagates).
+        eta_b: transmissivities towards station B, broadcastable against ``eta_a``.
+
+    Returns:
+        ``(p_succ, fidelity)``: float64 arrays of the broadcast shape of ``eta_a`` and ``eta_b``.
+        ``fidelity`` is NaN where ``p_succ`` is 0 (for instance no light and no background).
+
+    Raises:
+        QsatnetError: if the coefficient arrays are not ``(5, 5)`` or a transmissivity lies
+            outside [0, 1].
+    """
+    succ = np.asarray(succ, dtype=np.float64)
+    phi = np.asarray(phi, dtype=np.float64)
+    expected = (POLY_DEGREE + 1, POLY_DEGREE + 1)
+    if succ.shape != expected or phi.shape != expected:
+        raise QsatnetError(
+            f"coefficient arrays have shapes {succ.shape} and {phi.shape}, expected {expected}; "
+            "build them with pair_polynomials()"
+        )
+    x = np.asarray(eta_a, dtype=np.float64)
+    y = np.asarray(eta_b, dtype=np.float64)
+    for name, eta in (("eta_a", x), ("eta_b", y)):
+        # NaN compares false on both sides, so invalid links pass through as NaN.
+        if np.any(eta < 0.0) or np.any(eta > 1.0):
+            raise QsatnetError(
+                f"{name} has values in [{np.nanmin(eta):.6g}, {np.nanmax(eta):.6g}]; "
+                "transmissivities must lie in [0, 1]"
+            )
+    p_succ = _horner2d(succ, x, y)
+    overlap = _horner2d(phi, x, y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fidelity = np.where(p_succ > 0.0, overlap / p_succ, np.nan)
+    return p_succ, fidelity
+
+
+@dataclass(frozen=True)
+class SourceModel:
+    """Source and detector settings of one link, with its precomputed polynomials.
+
+    Build it with :meth:`from_parameters`; the plain constructor takes the fields as they are.
+
+    Attributes:
+        mean_photon_number: N_s per mode and pulse.
+        normalization: ``"physical"`` or ``"legacy"``.
+        p_dark: background click probability per detector and window.
+        repetition_rate_hz: pulses per second.
+        succ: ``(5, 5)`` P_succ coefficients (see :func:`pair_polynomials`).
+        phi: ``(5, 5)`` Phi+ overlap coefficients.
+    """
+
+    mean_photon_number: float
+    normalization: str
+    p_dark: float
+    repetition_rate_hz: float
+    # Derived from the fields above, so left out of equality, hashing and repr.
+    succ: np.ndarray = field(compare=False, repr=False)
+    phi: np.ndarray = field(compare=False, repr=False)
+
+    @classmethod
+    def from_parameters(
+        cls,
+        mean_photon_number: float = constants.MEAN_PHOTON_NUMBER,
+        normalization: str = "physical",
+        p_dark: float | None = None,
+        repetition_rate_hz: float = constants.REPETITION_RATE_HZ,
+    ) -> SourceModel:
+        """Build the model; ``p_dark`` defaults to :func:`dark_click_probability` ()."""
+        if not (math.isfinite(repetition_rate_hz) and repetition_rate_hz > 0.0):
+            raise QsatnetError(f"repetition rate {repetition_rate_hz!r} Hz must be > 0")
+        if p_dark is None:
+            p_dark = dark_click_probability()
+        amplitudes = fock_amplitudes(mean_photon_number, normalization)
+        succ, phi = pair_polynomials(amplitudes, p_dark)
+        succ.flags.writeable = False
+        phi.flags.writeable = False
+        return cls(mean_photon_number, normalization, p_dark, repetition_rate_hz, succ, phi)
+
+    def rate_and_fidelity(self, eta_a, eta_b) -> tuple[np.ndarray, np.ndarray]:
+        """Heralded pair rate and fidelity for broadcastable arrays of transmissivities.
+
+        Returns:
+            ``(rate_epr_per_s, fidelity)`` arrays of the broadcast shape; the rate is
+            repetition_rate_hz * P_succ, in pairs/s.
+        """
+        p_succ, fidelity = evaluate_pair(self.succ, self.phi, eta_a, eta_b)
+        return self.repetition_rate_hz * p_succ, fidelity

@@ -1,0 +1,5 @@
+"""``python -m qsatnet``: the command line."""
+
+from qsatnet.cli import entry
+
+entry()

@@ -9,18 +9,19 @@ __version__ = "0.1.0"
 __all__ = ["OrbitPlane", "Scenario", "SimulationResult", "simulate", "QsatnetError", "__version__"]
 
 
+_LAZY = {
+    "Scenario": "qsatnet.scenario",
+    "OrbitPlane": "qsatnet.scenario",
+    "simulate": "qsatnet.simulation",
+    "SimulationResult": "qsatnet.simulation",
+    "QsatnetError": "qsatnet.errors",
+}
+
+
 def __getattr__(name):
     # Lazy so that `import qsatnet` (and the CLI's --help) does not pay for numba.
-    if name in ("Scenario", "OrbitPlane"):
-        from qsatnet import scenario
+    if name in _LAZY:
+        import importlib
 
-        return getattr(scenario, name)
-    if name in ("simulate", "SimulationResult"):
-        from qsatnet import simulate as _sim
-
-        return getattr(_sim, name)
-    if name == "QsatnetError":
-        from qsatnet.errors import QsatnetError
-
-        return QsatnetError
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'qsatnet' has no attribute {name!r}")

@@ -66,7 +66,7 @@ def scenario_from_args(args: argparse.Namespace):
 
 
 def _cmd_simulate(args) -> int:
-    from qsatnet.simulate import simulate
+    from qsatnet.simulation import simulate
 
     result = simulate(scenario_from_args(args))
     if args.json:

@@ -71,44 +71,45 @@ def slant_range_km(elevation_rad, altitude_km: float, earth_radius_km: float = C
 
 
 @numba.njit(cache=True)
-def _count_visible(sat_ecef_km, sta_unit, p_min_km):
+def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_rad, fill,
+                  t_idx, s_idx, g_idx, p_out):
+    # One pass over (t, s); stations are culled to the latitude band |lat_g - lat_s| <= band
+    # (a necessary condition for visibility), found by bisection in the sorted latitudes.
+    # With fill=False it only counts; with fill=True it writes each (t, s) group sorted by g.
     n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
-    n_g = sta_unit.shape[0]
-    counts = np.zeros(n_t, np.int64)
-    for t in range(n_t):
-        c = 0
-        for s in range(n_s):
-            x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
-            for g in range(n_g):
-                if x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2] >= p_min_km[g]:
-                    c += 1
-        counts[t] = c
-    return counts
-
-
-@numba.njit(cache=True)
-def _fill_visible(sat_ecef_km, sta_unit, p_min_km, total, t_idx, s_idx, g_idx, p_out):
-    n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
-    n_g = sta_unit.shape[0]
+    n_g = lat_sorted.shape[0]
     k = 0
     for t in range(n_t):
         for s in range(n_s):
             x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
-            for g in range(n_g):
+            lat = np.arcsin(min(1.0, max(-1.0, z / np.sqrt(x * x + y * y + z * z))))
+            lo = np.searchsorted(lat_sorted, lat - band_rad)
+            hi = np.searchsorted(lat_sorted, lat + band_rad, side="right")
+            start = k
+            for q in range(lo, hi):
+                g = lat_order[q]
                 p = x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2]
                 if p >= p_min_km[g]:
-                    t_idx[k] = t
-                    s_idx[k] = s
-                    g_idx[k] = g
-                    p_out[k] = p
+                    if fill:
+                        # insertion keeps the group sorted by station index
+                        m = k
+                        while m > start and g_idx[m - 1] > g:
+                            g_idx[m] = g_idx[m - 1]
+                            p_out[m] = p_out[m - 1]
+                            m -= 1
+                        g_idx[m] = g
+                        p_out[m] = p
+                        t_idx[k] = t
+                        s_idx[k] = s
                     k += 1
+    return k
 
 
 def visible_triples(sat_ecef_km: np.ndarray, sta_unit: np.ndarray, p_min_km: np.ndarray):
     """Every (sample, satellite, station) with elevation >= the threshold.
 
     Args:
-        sat_ecef_km: ``(n_time, n_sat, 3)`` Earth-fixed satellite positions, km.
+        sat_ecef_km: ``(n_time, n_sat, 3)`` Earth-fixed satellite positions, km (one radius).
         sta_unit: ``(n_sta, 3)`` station radial unit vectors.
         p_min_km: ``(n_sta,)`` projection thresholds from :func:`projection_threshold_km`.
 
@@ -118,12 +119,21 @@ def visible_triples(sat_ecef_km: np.ndarray, sta_unit: np.ndarray, p_min_km: np.
     sat = np.ascontiguousarray(sat_ecef_km, dtype=np.float64)
     unit = np.ascontiguousarray(sta_unit, dtype=np.float64)
     pmin = np.ascontiguousarray(p_min_km, dtype=np.float64)
-    total = int(_count_visible(sat, unit, pmin).sum())
+    lat = np.arcsin(np.clip(unit[:, 2], -1.0, 1.0))
+    order = np.argsort(lat, kind="stable").astype(np.int64)
+    lat_sorted = lat[order]
+    # Widest Earth-central angle at which any station still sees the satellite, plus a margin.
+    a = float(np.linalg.norm(sat[0, 0])) if sat.size else 1.0
+    band = float(np.max(np.arccos(np.clip(pmin / a, -1.0, 1.0)))) + 1e-9 if pmin.size else 0.0
+    empty_i = np.empty(0, np.int32)
+    empty_f = np.empty(0, np.float64)
+    total = _visible_pass(sat, unit, pmin, order, lat_sorted, band, False,
+                          empty_i, empty_i, empty_i, empty_f)
     t_idx = np.empty(total, np.int32)
     s_idx = np.empty(total, np.int32)
     g_idx = np.empty(total, np.int32)
     p = np.empty(total, np.float64)
-    _fill_visible(sat, unit, pmin, total, t_idx, s_idx, g_idx, p)
+    _visible_pass(sat, unit, pmin, order, lat_sorted, band, True, t_idx, s_idx, g_idx, p)
     return t_idx, s_idx, g_idx, p
 
 

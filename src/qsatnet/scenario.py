@@ -73,7 +73,10 @@ class OrbitPlane:
             raise QsatnetError(
                 f"orbit '{text}' is malformed: the count '{parts[1]}' must be a whole number"
             ) from None
-        return cls(inc, count, raan)
+        try:
+            return cls(inc, count, raan)
+        except QsatnetError as exc:
+            raise QsatnetError(f"orbit '{text}': {exc}") from None
 
 
 def _default_orbits() -> tuple[OrbitPlane, ...]:

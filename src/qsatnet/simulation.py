@@ -128,18 +128,6 @@ def _pair_model(scenario: Scenario) -> _PairModel:
 
 
 @numba.njit(cache=True)
-def _poly2(c, x, y):
-    # Horner in both variables: sum_ik c[i, k] x^i y^k.
-    acc = 0.0
-    for i in range(c.shape[0] - 1, -1, -1):
-        row = 0.0
-        for k in range(c.shape[1] - 1, -1, -1):
-            row = row * y + c[i, k]
-        acc = acc * x + row
-    return acc
-
-
-@numba.njit(cache=True)
 def _group_starts(t_idx, s_idx):
     n = t_idx.shape[0]
     starts = [0]
@@ -164,16 +152,33 @@ def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, 
     lb = np.empty(total, np.int32)
     lr = np.empty(total, np.float64)
     k = 0
+    row_s = np.empty(succ.shape[1])
+    row_f = np.empty(phi.shape[1])
     for q in range(n_groups):
         lo, hi = starts[q], starts[q + 1]
         for i in range(lo, hi):
+            # Collapse the eta_a powers once per station: row[k] = sum_i c[i, k] eta_a^i.
+            for c in range(succ.shape[1]):
+                acc_s = 0.0
+                acc_f = 0.0
+                for d in range(succ.shape[0] - 1, -1, -1):
+                    acc_s = acc_s * eta[i] + succ[d, c]
+                    acc_f = acc_f * eta[i] + phi[d, c]
+                row_s[c] = acc_s
+                row_f[c] = acc_f
             for j in range(i + 1, hi):
-                p = _poly2(succ, eta[i], eta[j])
+                p = 0.0
+                for c in range(row_s.shape[0] - 1, -1, -1):
+                    p = p * eta[j] + row_s[c]
                 r = rep_hz * p
                 if r < min_rate:
                     continue
-                if min_fid > 0.0 and _poly2(phi, eta[i], eta[j]) < min_fid * p:
-                    continue
+                if min_fid > 0.0:
+                    f = 0.0
+                    for c in range(row_f.shape[0] - 1, -1, -1):
+                        f = f * eta[j] + row_f[c]
+                    if f < min_fid * p:
+                        continue
                 lt[k] = t_idx[i]
                 ls[k] = s_idx[i]
                 la[k] = g_idx[i]

@@ -1,0 +1,1 @@
+"""Search: the design space, the objective, optimisers and baselines."""

@@ -95,6 +95,121 @@ def _cmd_stations(args) -> int:
     return 0
 
 
+def _progress_bar(label: str):
+    """A tqdm progress callback (calls done, best rate, time left) on stderr."""
+    from tqdm import tqdm
+
+    bar = None
+
+    def update(done: int, total: int, best: float | None) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc=label, unit="it", initial=0, leave=False,
+                       disable=None, file=sys.stderr)
+        bar.n = done
+        if best is not None:
+            bar.set_postfix_str(f"best {best:.4g} EPR/s", refresh=False)
+        bar.refresh()
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def _open_store(path: str):
+    from qsatnet.runs.store import RunStore
+
+    return RunStore(path)
+
+
+def _cmd_optimize(args) -> int:
+    from qsatnet.runs.driver import OptimizeConfig, optimize
+    from qsatnet.runs.executors import make_executor
+
+    scenario = scenario_from_args(args)
+    config = OptimizeConfig(
+        method=args.method, n_planes=args.orbits, budget=args.budget, seed=args.seed,
+        batch_size=args.workers, min_sats=args.min_sats, allocation=args.allocation,
+    )
+    config.space(scenario.n_satellites)  # validate D, min_sats, allocation before any work
+    executor = make_executor(args.workers)
+    try:
+        with _open_store(args.store) as store:
+            summary = optimize(scenario, config, store, run=args.run, executor=executor,
+                               progress=_progress_bar(f"{args.method} D={args.orbits}"))
+    finally:
+        executor.close()
+    _print_summary(summary, args.json)
+    return 0
+
+
+def _cmd_baseline(args) -> int:
+    from qsatnet.runs.driver import baseline
+    from qsatnet.runs.executors import make_executor
+
+    scenario = scenario_from_args(args)
+    if args.kind == "equispaced" and args.orbits is None:
+        raise QsatnetError("baseline equispaced needs --orbits D, e.g. --orbits 3")
+    executor = make_executor(args.workers)
+    try:
+        with _open_store(args.store) as store:
+            summary = baseline(scenario, args.kind, store, n_planes=args.orbits or 1,
+                               step_deg=args.step_deg, run=args.run, executor=executor,
+                               progress=_progress_bar(args.kind))
+    finally:
+        executor.close()
+    if args.json:
+        best = {"rate_epr_per_s": summary.best_rate_epr_per_s,
+                "inclinations_deg": summary.best_inclinations_deg, "counts": summary.best_counts}
+        print(json.dumps({"best": best, "trials": summary.trials, "run": summary.run,
+                          "wall_s": summary.wall_s}))
+    else:
+        for t in summary.trials if len(summary.trials) <= 10 else []:
+            print(f"  {t['label']:>10}: {t['rate_epr_per_s']:.6g} EPR/s  "
+                  f"inclinations {t['inclinations_deg']} counts {t['counts']}")
+        _print_summary(summary, False)
+    return 0
+
+
+def _print_summary(summary, as_json: bool) -> None:
+    if as_json:
+        data = summary.to_json()
+        data.pop("trials")
+        print(json.dumps(data))
+        return
+    incs = ", ".join(f"{i:.2f}" for i in summary.best_inclinations_deg)
+    rate = "none" if summary.best_rate_epr_per_s is None else f"{summary.best_rate_epr_per_s:.6g}"
+    print(
+        f"run {summary.run}: {summary.method}, D = {summary.orbits}\n"
+        f"  best rate     {rate} EPR pairs/s\n"
+        f"  inclinations  [{incs}] deg, counts {summary.best_counts}\n"
+        f"  iterations    {summary.iterations} ({summary.infeasible} infeasible), "
+        f"simulator calls {summary.simulator_calls}, best first at iteration "
+        f"{summary.first_iteration_of_best}\n"
+        f"  wall time     {summary.wall_s:.1f} s"
+    )
+
+
+def _cmd_runs(args) -> int:
+    from qsatnet.runs.driver import summarize
+
+    with _open_store(args.store) as store:
+        infos = store.runs()
+        if args.json:
+            print(json.dumps([summarize(store, i.name).to_json() | {"status": i.status,
+                              "budget": i.budget, "stations": i.stations, "seed": i.seed}
+                              for i in infos]))
+            return 0
+        print(f"{'run':<40} {'method':<12} {'D':>2} {'stations':<12} {'seed':>4} "
+              f"{'progress':>11} {'best EPR/s':>12}")
+        for i in infos:
+            s = summarize(store, i.name)
+            best = "-" if s.best_rate_epr_per_s is None else f"{s.best_rate_epr_per_s:.5g}"
+            print(f"{i.name:<40} {i.method:<12} {i.orbits:>2} {i.stations:<12} {i.seed:>4} "
+                  f"{s.iterations:>5}/{i.budget:<5} {best:>12}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from qsatnet import __version__
 
@@ -111,7 +226,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("set", metavar="SET", help="population, random-land or FILE.csv")
     p.add_argument("--station-seed", type=int, default=0, metavar="N")
     p.set_defaults(func=_cmd_stations)
+
+    p = sub.add_parser("optimize", help="search constellations with an optimiser (resumable)")
+    p.add_argument("--method", required=True, metavar="NAME", help="bo-lcb, bo-ei, ga or random")
+    p.add_argument("--orbits", type=int, required=True, metavar="D", help="number of planes")
+    p.add_argument("--budget", type=int, default=1200, help="optimiser iterations (1200)")
+    p.add_argument("--seed", type=int, default=0)
+    _add_run_flags(p)
+    p.add_argument("--allocation", default="penalty", help="penalty (published) or largest-remainder")
+    p.add_argument("--min-sats", type=int, default=0, metavar="N", help="least satellites per plane")
+    p.add_argument("--json", action="store_true")
+    _add_scenario_flags(p)
+    p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("baseline", help="equispaced or brute-force baseline (resumable)")
+    p.add_argument("kind", choices=("equispaced", "brute-force"))
+    p.add_argument("--orbits", type=int, metavar="D", help="planes (equispaced)")
+    p.add_argument("--step-deg", type=float, default=1.0, help="inclination step (brute-force)")
+    _add_run_flags(p)
+    p.add_argument("--json", action="store_true")
+    _add_scenario_flags(p)
+    p.set_defaults(func=_cmd_baseline)
+
+    p = sub.add_parser("runs", help="list the runs of a store")
+    p.add_argument("--store", default="runs.sqlite", metavar="FILE")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_runs)
     return parser
+
+
+def _add_run_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--store", default="runs.sqlite", metavar="FILE", help="run store (runs.sqlite)")
+    p.add_argument("--run", metavar="NAME", help="run name (default: from method, D, stations, seed)")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (1)")
 
 
 def main(argv: list[str] | None = None) -> int:

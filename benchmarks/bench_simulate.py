@@ -1,0 +1,89 @@
+"""Simulator benchmark: wall time per simulated day and peak memory.
+
+Each case runs in its own process (so its peak RSS is its own): one warm-up call (JIT caches,
+station loading), then ``--repeat`` timed calls. Prints a table: median, min, max and peak RSS.
+Then compares the exact scheduler with the two heuristics over a 2-hour window of the
+reference scenario.
+
+Usage: python benchmarks/bench_simulate.py [--repeat 5] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+
+CASES = {
+    "reference (5x20, population, greedy-backoff)": {},
+    "starlink 72x22 @53, population": {"orbits": [[53.0, 22, 5.0 * k] for k in range(72)]},
+    "starlink 72x22 @53, 1000 random-land": {
+        "orbits": [[53.0, 22, 5.0 * k] for k in range(72)],
+        "stations": "random-land",
+        "station_count": 1000,
+    },
+}
+
+CHILD = r"""
+import json, resource, sys, time
+from qsatnet import Scenario, simulate
+spec = json.loads(sys.argv[1]); repeat = int(sys.argv[2])
+scenario = Scenario.from_dict(spec)
+simulate(scenario)  # warm-up: JIT caches, station set
+times = []
+for _ in range(repeat):
+    t0 = time.perf_counter(); r = simulate(scenario); times.append(time.perf_counter() - t0)
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"times": times, "rss_mb": rss, "rate": r.rate_epr_per_s}))
+"""
+
+
+def run_case(spec: dict, repeat: int) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, json.dumps(spec), str(repeat)],
+        capture_output=True, text=True, check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def scheduler_gap(hours: float) -> list[tuple[str, float, float]]:
+    from qsatnet import Scenario, simulate
+
+    rows = []
+    for name in ("exact", "greedy-backoff", "global-greedy"):
+        r = simulate(Scenario(duration_s=hours * 3600.0, scheduler=name))
+        rows.append((name, r.rate_epr_per_s, r.wall_s))
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="reference case only")
+    args = ap.parse_args()
+    cases = dict(list(CASES.items())[:1]) if args.quick else CASES
+    print(f"| case | runs | median s | min s | max s | peak RSS MB | rate EPR/s |")
+    print("|---|---|---|---|---|---|---|")
+    for name, spec in cases.items():
+        repeat = args.repeat if "1000" not in name else max(3, args.repeat // 2)
+        res = run_case(spec, repeat)
+        t = res["times"]
+        print(
+            f"| {name} | {len(t)} | {statistics.median(t):.3f} | {min(t):.3f} | {max(t):.3f} "
+            f"| {res['rss_mb']:.0f} | {res['rate']:.4g} |",
+            flush=True,
+        )
+    if not args.quick:
+        rows = scheduler_gap(2.0)
+        exact = rows[0][1]
+        print("\n2-hour window of the reference scenario (240 samples):\n")
+        print("| scheduler | day-average rate EPR/s | share of exact | wall s |")
+        print("|---|---|---|---|")
+        for name, rate, wall in rows:
+            print(f"| {name} | {rate:.6g} | {100 * rate / exact:.3f}% | {wall:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,279 @@
+"""Drivers: an optimiser or baseline run, resumable evaluation by evaluation.
+
+The driver asks the optimiser for a batch (one point per worker), decodes it, scores infeasible
+points with the penalty and cached designs from the run's earlier simulations, sends the rest to
+the executor, stores each simulation the moment it returns, then tells the optimiser and stores
+the batch's iterations together with the optimiser's pickled state in one transaction. Re-running
+the same run loads that state and the cache, so an interrupted run finishes exactly as an
+uninterrupted one with the same seed and batch size.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from qsatnet import __version__
+from qsatnet.errors import QsatnetError
+from qsatnet.runs.executors import SerialExecutor
+from qsatnet.runs.store import RunStore
+from qsatnet.scenario import Scenario
+from qsatnet.search.baselines import brute_force_trials, equispaced_trials
+from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
+from qsatnet.search.optimizers import METHODS, make_optimizer
+from qsatnet.search.space import Design, DesignSpace
+from qsatnet.simulation import scenario_stations
+from qsatnet.stations import Stations
+
+# progress(done, total, best_rate) is called after every stored iteration
+Progress = Callable[[int, int, float | None], None]
+
+
+@dataclass(frozen=True)
+class OptimizeConfig:
+    """Everything that defines an optimiser run besides the scenario.
+
+    Attributes:
+        method: one of ``bo-lcb``, ``bo-ei``, ``ga``, ``random``.
+        n_planes: D.
+        budget: optimiser iterations (penalised and cached points included).
+        seed: the run's seed.
+        batch_size: points asked per step (the number of workers).
+        min_sats, allocation, penalty: the design space's rounding rule (SPEC.md s.7).
+        options: optimiser options (passed to the optimiser's constructor).
+    """
+
+    method: str
+    n_planes: int
+    budget: int = 1200
+    seed: int = 0
+    batch_size: int = 1
+    min_sats: int = 0
+    allocation: str = "penalty"
+    penalty: float = DEFAULT_PENALTY
+    options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise QsatnetError(f"unknown method '{self.method}'; use one of {', '.join(METHODS)}")
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise QsatnetError(f"--budget {self.budget} must be a whole number >= 1")
+        if self.batch_size < 1:
+            raise QsatnetError(f"batch size {self.batch_size} must be >= 1")
+        if not self.penalty < 0:
+            raise QsatnetError(f"penalty {self.penalty} must be negative")
+
+    def space(self, n_total: int) -> DesignSpace:
+        return DesignSpace(self.n_planes, n_total, self.min_sats, self.allocation)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """The outcome of a finished (or resumed-and-finished) run."""
+
+    run: str
+    method: str
+    orbits: int
+    best_rate_epr_per_s: float | None
+    best_inclinations_deg: list[float]
+    best_counts: list[int]
+    iterations: int
+    simulator_calls: int
+    infeasible: int
+    first_iteration_of_best: int | None
+    wall_s: float
+    trials: list[dict] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def default_run_name(method: str, n_planes: int, stations: str, seed: int) -> str:
+    return f"{method}-D{n_planes}-{stations}-seed{seed}"
+
+
+def _scenario_identity(scenario: Scenario) -> dict:
+    # The run's constellation comes from its designs, so the scenario's own orbits do not count.
+    data = scenario.to_dict()
+    data.pop("orbits")
+    return data
+
+
+def _station_records(stations: Stations) -> list[dict]:
+    return stations.to_records()
+
+
+def summarize(store: RunStore, name: str, wall_s: float = 0.0) -> RunSummary:
+    """The summary of a run from the store alone (no simulation)."""
+    info = store.run(name)
+    rows = store.iterations(name)
+    best_rate, best, first = None, None, None
+    for r in rows:
+        if r["rate"] is not None and (best_rate is None or r["rate"] > best_rate):
+            best_rate, best, first = r["rate"], r, r["iteration"] + 1
+    trials = [
+        {"label": r["label"], "rate_epr_per_s": r["rate"], "inclinations_deg": r["inclinations"],
+         "counts": r["counts"]}
+        for r in rows
+    ] if info.method in ("equispaced", "brute-force") else []
+    return RunSummary(
+        run=name,
+        method=info.method,
+        orbits=info.orbits,
+        best_rate_epr_per_s=best_rate,
+        best_inclinations_deg=best["inclinations"] if best else [],
+        best_counts=best["counts"] if best else [],
+        iterations=len(rows),
+        simulator_calls=store.simulator_calls(name),
+        infeasible=sum(1 for r in rows if not r["feasible"]),
+        first_iteration_of_best=first,
+        wall_s=wall_s,
+        trials=trials,
+    )
+
+
+class _Evaluator:
+    """Scores designs for one run: penalty, cache, or a simulator call stored at once."""
+
+    def __init__(self, store: RunStore, run: str, scenario: Scenario, stations: Stations,
+                 executor, penalty: float):
+        self.store, self.run, self.scenario, self.stations = store, run, scenario, stations
+        self.executor, self.penalty = executor, penalty
+        self.cache = {k: v["rate"] for k, v in store.simulations(run).items()}
+
+    def score(self, designs: list[Design]) -> list[tuple[float | None, bool]]:
+        """(rate or None, cached) per design, simulating the feasible designs not seen before."""
+        todo: dict[str, Design] = {}
+        for d in designs:
+            key = json.dumps(d.cache_key())
+            if d.feasible and key not in self.cache and key not in todo:
+                todo[key] = d
+        keys = list(todo)
+        calls = [(self.scenario, self.stations, todo[k]) for k in keys]
+        for i, outcome in self.executor.map_unordered(simulate_design, calls):
+            d = todo[keys[i]]
+            self.store.add_simulation(self.run, keys[i], d.inclinations_deg, d.counts, outcome)
+            self.cache[keys[i]] = outcome.rate_epr_per_s
+        fresh = set(keys)
+        out, seen = [], set()
+        for d in designs:
+            if not d.feasible:
+                out.append((None, False))
+                continue
+            key = json.dumps(d.cache_key())
+            out.append((self.cache[key], not (key in fresh and key not in seen)))
+            seen.add(key)
+        return out
+
+
+def optimize(
+    scenario: Scenario,
+    config: OptimizeConfig,
+    store: RunStore,
+    run: str | None = None,
+    executor=None,
+    progress: Progress | None = None,
+    stations: Stations | None = None,
+) -> RunSummary:
+    """Run (or resume) an optimiser run to its budget; returns its summary.
+
+    A finished run returns its stored summary without simulating.
+    """
+    start = time.perf_counter()
+    stations = stations if stations is not None else scenario_stations(scenario)
+    executor = executor or SerialExecutor()
+    space = config.space(scenario.n_satellites)
+    name = run or default_run_name(config.method, config.n_planes, scenario.stations, config.seed)
+    full = {"kind": "optimize", "scenario": _scenario_identity(scenario), **asdict(config)}
+    info = store.open_run(name, config.method, config.n_planes, scenario.stations, config.seed,
+                          config.budget, full, _station_records(stations))
+    done = store.iteration_count(name)
+    if info.status == "finished" or done >= config.budget:
+        store.mark_finished(name)
+        return summarize(store, name, time.perf_counter() - start)
+    saved = store.optimizer_state(name)
+    if saved is not None:
+        opt = pickle.loads(saved[1])
+    else:
+        opt = make_optimizer(config.method, space.bounds, config.seed, **config.options)
+    evaluator = _Evaluator(store, name, scenario, stations, executor, config.penalty)
+    best = max((r["rate"] for r in store.iterations(name) if r["rate"] is not None), default=None)
+    while done < config.budget:
+        n = min(config.batch_size, config.budget - done)
+        x = np.asarray(opt.ask(n), dtype=float)
+        designs = [space.decode(row) for row in x]
+        scored = evaluator.score(designs)
+        y = np.array([config.penalty if r is None else r for r, _ in scored])
+        opt.tell(x, y)
+        rows = []
+        for k, (row, d, (rate, cached)) in enumerate(zip(x, designs, scored)):
+            rows.append({
+                "iteration": done + k, "x": row.tolist(), "inclinations": list(d.inclinations_deg),
+                "counts": list(d.counts), "feasible": d.feasible, "cached": cached, "rate": rate,
+                "score": float(y[k]),
+            })
+            if rate is not None and (best is None or rate > best):
+                best = rate
+        store.add_iterations(name, rows, pickle.dumps(opt))
+        done += n
+        if progress:
+            progress(done, config.budget, best)
+    store.mark_finished(name)
+    return summarize(store, name, time.perf_counter() - start)
+
+
+def baseline(
+    scenario: Scenario,
+    kind: str,
+    store: RunStore,
+    n_planes: int = 1,
+    step_deg: float = 1.0,
+    run: str | None = None,
+    executor=None,
+    progress: Progress | None = None,
+    stations: Stations | None = None,
+) -> RunSummary:
+    """Run (or resume) a baseline: ``equispaced`` (3 trials) or ``brute-force`` (D = 1)."""
+    start = time.perf_counter()
+    stations = stations if stations is not None else scenario_stations(scenario)
+    executor = executor or SerialExecutor()
+    n_total = scenario.n_satellites
+    if kind == "equispaced":
+        trials = equispaced_trials(n_planes, n_total)
+        params = {"n_planes": n_planes}
+    elif kind == "brute-force":
+        trials = brute_force_trials(n_total, step_deg)
+        n_planes, params = 1, {"step_deg": step_deg}
+    else:
+        raise QsatnetError(f"unknown baseline '{kind}'; use equispaced or brute-force")
+    name = run or (f"{kind}-D{n_planes}-{scenario.stations}" if kind == "equispaced"
+                   else f"{kind}-{scenario.stations}")
+    full = {"kind": kind, "scenario": _scenario_identity(scenario), "n_total": n_total, **params}
+    store.open_run(name, kind, n_planes, scenario.stations, 0, len(trials), full,
+                   _station_records(stations))
+    done = store.iteration_count(name)
+    evaluator = _Evaluator(store, name, scenario, stations, executor, DEFAULT_PENALTY)
+    best = None
+    # Batches of one trial per worker so that each batch is stored as soon as it finishes.
+    batch = max(1, executor.workers)
+    while done < len(trials):
+        chunk = trials[done : done + batch]
+        scored = evaluator.score([d for _, d in chunk])
+        rows = [
+            {"iteration": done + k, "x": list(d.inclinations_deg), "label": label,
+             "inclinations": list(d.inclinations_deg), "counts": list(d.counts), "feasible": True,
+             "cached": cached, "rate": rate, "score": rate}
+            for k, ((label, d), (rate, cached)) in enumerate(zip(chunk, scored))
+        ]
+        store.add_iterations(name, rows, None)
+        done += len(chunk)
+        best = max([best or 0.0] + [r["rate"] for r in rows])
+        if progress:
+            progress(done, len(trials), best)
+    store.mark_finished(name)
+    return summarize(store, name, time.perf_counter() - start)

@@ -1,0 +1,47 @@
+"""The objective: a design vector -> its simulated day rate (or the infeasibility penalty).
+
+Simulation is the only costly step, so it is a plain top-level function of picklable values
+(:func:`simulate_design`) that executors can ship to worker processes; deciding what to simulate
+(feasibility, the evaluation cache) stays with the driver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qsatnet.scenario import OrbitPlane, Scenario
+from qsatnet.search.space import Design
+from qsatnet.simulation import simulate
+from qsatnet.stations import Stations
+
+# Score of a point whose rounded counts do not sum to N (SPEC.md s.7: a fixed negative penalty,
+# no simulator call). Rates are positive, so any negative value ranks it below every design.
+DEFAULT_PENALTY = -1.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one simulator call returns for a design.
+
+    Attributes:
+        rate_epr_per_s: day-average rate, pairs/s.
+        mean_fidelity: rate-weighted mean fidelity (NaN if nothing was scheduled).
+        coverage: share of samples with at least one link.
+        wall_s: simulation wall time, s.
+    """
+
+    rate_epr_per_s: float
+    mean_fidelity: float
+    coverage: float
+    wall_s: float
+
+
+def constellation_scenario(scenario: Scenario, design: Design) -> Scenario:
+    """The scenario flying the design's non-empty planes (RAAN 0, as in the reference)."""
+    return scenario.with_orbits(OrbitPlane(inc, count) for inc, count in design.planes())
+
+
+def simulate_design(scenario: Scenario, stations: Stations, design: Design) -> Outcome:
+    """Simulate one feasible design over the given station set."""
+    r = simulate(constellation_scenario(scenario, design), stations)
+    return Outcome(r.rate_epr_per_s, r.mean_fidelity, r.coverage, r.wall_s)

@@ -1,0 +1,211 @@
+"""Run store and drivers: storage, resumption after SIGKILL, cache, workers, CLI errors."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from qsatnet.cli import main
+from qsatnet.errors import QsatnetError
+from qsatnet.runs.driver import OptimizeConfig, baseline, optimize, summarize
+from qsatnet.runs.executors import ProcessExecutor
+from qsatnet.runs.store import RunStore
+from qsatnet.scenario import OrbitPlane, Scenario
+
+# A small scenario so that a simulator call costs milliseconds: 20 satellites, 1 hour, 2 min steps.
+SMALL = Scenario(orbits=(OrbitPlane(53.0, 20),), duration_s=3600.0, step_s=120.0)
+SMALL_FLAGS = ["--orbit", "53:20", "--duration-h", "1", "--step-s", "120"]
+
+
+def _iterations(store, name):
+    return [(r["iteration"], r["x"], r["score"]) for r in store.iterations(name)]
+
+
+def test_optimize_stores_every_iteration_and_config(tmp_path):
+    with RunStore(tmp_path / "r.sqlite") as store:
+        s = optimize(SMALL, OptimizeConfig("random", 2, budget=12, seed=3), store)
+        assert s.iterations == 12 and store.iteration_count(s.run) == 12
+        info = store.run(s.run)
+        assert info.status == "finished" and info.seed == 3 and info.config["method"] == "random"
+        assert info.config["scenario"]["duration_s"] == 3600.0
+        assert len(store.station_list(s.run)) == 100
+        assert s.simulator_calls + s.infeasible <= 12
+        rates = [r["rate"] for r in store.iterations(s.run) if r["rate"] is not None]
+        assert s.best_rate_epr_per_s == max(rates)
+
+
+def test_same_seed_same_run_different_seed_differs(tmp_path):
+    with RunStore(tmp_path / "a.sqlite") as a, RunStore(tmp_path / "b.sqlite") as b:
+        optimize(SMALL, OptimizeConfig("ga", 2, budget=30, seed=1), a, run="x")
+        optimize(SMALL, OptimizeConfig("ga", 2, budget=30, seed=1), b, run="x")
+        optimize(SMALL, OptimizeConfig("ga", 2, budget=30, seed=2), b, run="y")
+        assert _iterations(a, "x") == _iterations(b, "x")
+        assert _iterations(b, "x") != _iterations(b, "y")
+
+
+def test_cache_reuses_designs(tmp_path):
+    # The GA keeps its best individual, so identical designs recur: each is simulated once.
+    with RunStore(tmp_path / "c.sqlite") as store:
+        s = optimize(SMALL, OptimizeConfig("ga", 1, budget=50, seed=0), store)
+        rows = store.iterations(s.run)
+        keys = {json.dumps([r["inclinations"], r["counts"]]) for r in rows if r["feasible"]}
+        assert s.simulator_calls == len(keys) < 50
+        assert any(r["cached"] for r in rows)
+
+
+def test_finished_run_is_not_recomputed(tmp_path, monkeypatch):
+    with RunStore(tmp_path / "f.sqlite") as store:
+        first = optimize(SMALL, OptimizeConfig("random", 1, budget=5), store)
+        import qsatnet.runs.driver as driver
+
+        def boom(*a, **k):
+            raise AssertionError("simulated again")
+
+        monkeypatch.setattr(driver, "simulate_design", boom)
+        again = optimize(SMALL, OptimizeConfig("random", 1, budget=5), store)
+        assert again.best_rate_epr_per_s == first.best_rate_epr_per_s
+
+
+def test_reused_name_with_other_config_is_an_error(tmp_path):
+    with RunStore(tmp_path / "n.sqlite") as store:
+        optimize(SMALL, OptimizeConfig("random", 1, budget=3), store, run="same")
+        with pytest.raises(QsatnetError, match="another configuration.*budget"):
+            optimize(SMALL, OptimizeConfig("random", 1, budget=4), store, run="same")
+        with pytest.raises(QsatnetError, match="scenario"):
+            optimize(SMALL.replace(step_s=60.0), OptimizeConfig("random", 1, budget=3), store, run="same")
+
+
+def test_not_a_store(tmp_path):
+    junk = tmp_path / "junk.sqlite"
+    junk.write_text("hello, not a database" * 50)
+    with pytest.raises(QsatnetError, match="not a qsatnet run store"):
+        RunStore(junk)
+    other = tmp_path / "other.sqlite"
+    db = sqlite3.connect(other)
+    db.execute("CREATE TABLE t (a)")
+    db.commit()
+    db.close()
+    with pytest.raises(QsatnetError, match="not a qsatnet run store"):
+        RunStore(other)
+
+
+def test_workers_same_seed_same_result(tmp_path):
+    cfg = OptimizeConfig("ga", 2, budget=25, seed=4, batch_size=2)
+    ex = ProcessExecutor(2)
+    try:
+        with RunStore(tmp_path / "p.sqlite") as a, RunStore(tmp_path / "s.sqlite") as b:
+            optimize(SMALL, cfg, a, run="r", executor=ex)
+            optimize(SMALL, cfg, b, run="r")  # same batch size, serial execution
+            assert _iterations(a, "r") == _iterations(b, "r")
+    finally:
+        ex.close()
+
+
+def test_baselines(tmp_path):
+    with RunStore(tmp_path / "b.sqlite") as store:
+        eq = baseline(SMALL, "equispaced", store, n_planes=2)
+        labels = [t["label"] for t in eq.trials]
+        assert labels == ["endpoints", "interior", "mid"]
+        assert [t["inclinations_deg"] for t in eq.trials] == [[0, 180], [60, 120], [45, 135]]
+        assert all(t["counts"] == [10, 10] for t in eq.trials)
+        assert eq.best_rate_epr_per_s == max(t["rate_epr_per_s"] for t in eq.trials)
+        bf = baseline(SMALL, "brute-force", store, step_deg=30.0)
+        assert [t["inclinations_deg"][0] for t in bf.trials] == [0, 30, 60, 90, 120, 150]
+        assert bf.iterations == 6 and bf.simulator_calls == 6
+
+
+KILL_SCRIPT = r"""
+import sys
+from qsatnet.runs.driver import OptimizeConfig, optimize
+from qsatnet.runs.store import RunStore
+from qsatnet.scenario import OrbitPlane, Scenario
+SMALL = Scenario(orbits=(OrbitPlane(53.0, 20),), duration_s=3600.0, step_s=120.0)
+def progress(done, total, best):
+    print(done, flush=True)
+with RunStore(sys.argv[1]) as store:
+    optimize(SMALL, OptimizeConfig(sys.argv[2], 2, budget=int(sys.argv[3]), seed=7), store,
+             run="k", progress=progress)
+"""
+
+
+@pytest.mark.parametrize("method, budget", [("ga", 60), ("bo-ei", 24)])
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path, method, budget):
+    killed = tmp_path / "killed.sqlite"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILL_SCRIPT, str(killed), method, str(budget)],
+        stdout=subprocess.PIPE, text=True,
+    )
+    # kill it once it has stored a third of its iterations
+    for line in proc.stdout:
+        if int(line) >= budget // 3:
+            os.kill(proc.pid, signal.SIGKILL)
+            break
+    proc.wait(timeout=120)
+    assert proc.returncode == -signal.SIGKILL
+    with RunStore(killed) as store:
+        partial = store.iteration_count("k")
+        assert budget // 3 <= partial < budget
+    # resume with the same command, then compare with an uninterrupted run
+    subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(killed), method, str(budget)],
+                   check=True, capture_output=True, timeout=600)
+    fresh = tmp_path / "fresh.sqlite"
+    subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(fresh), method, str(budget)],
+                   check=True, capture_output=True, timeout=600)
+    with RunStore(killed) as a, RunStore(fresh) as b:
+        assert _iterations(a, "k") == _iterations(b, "k")
+        assert summarize(a, "k").best_rate_epr_per_s == summarize(b, "k").best_rate_epr_per_s
+
+
+def test_cli_optimize_json_and_runs(tmp_path, capsys):
+    store = str(tmp_path / "cli.sqlite")
+    code = main(["optimize", "--method", "random", "--orbits", "2", "--budget", "6", "--store", store,
+                 "--json", *SMALL_FLAGS])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in ("method", "orbits", "best_rate_epr_per_s", "best_inclinations_deg", "best_counts",
+                "iterations", "simulator_calls", "infeasible", "first_iteration_of_best", "wall_s", "run"):
+        assert key in data
+    assert data["iterations"] == 6 and data["orbits"] == 2
+    code = main(["baseline", "equispaced", "--orbits", "2", "--store", store, "--json", *SMALL_FLAGS])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and len(data["trials"]) == 3 and set(data["best"]) == {"rate_epr_per_s", "inclinations_deg", "counts"}
+    code = main(["runs", "--store", store])
+    out = capsys.readouterr().out
+    assert code == 0 and "random-D2-population-seed0" in out and "equispaced" in out and "6/6" in out
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["optimize", "--method", "sgd", "--orbits", "2"], "sgd"),
+        (["optimize", "--method", "ga", "--orbits", "0"], "D = 0"),
+        (["optimize", "--method", "ga", "--orbits", "2", "--budget", "0"], "--budget 0"),
+        (["optimize", "--method", "ga", "--orbits", "2", "--allocation", "fair"], "fair"),
+        (["baseline", "equispaced"], "--orbits"),
+        (["baseline", "brute-force", "--step-deg", "0"], "step"),
+    ],
+)
+def test_cli_bad_input(argv, fragment, capsys, tmp_path):
+    code = main(argv + ["--store", str(tmp_path / "e.sqlite")])
+    err = capsys.readouterr().err
+    assert code == 2 and fragment in err and err.count("\n") == 1
+
+
+def test_cli_not_a_store_and_reuse(tmp_path, capsys):
+    junk = tmp_path / "junk.sqlite"
+    junk.write_text("x" * 4096)
+    code = main(["runs", "--store", str(junk)])
+    assert code == 2 and "not a qsatnet run store" in capsys.readouterr().err
+    store = str(tmp_path / "r.sqlite")
+    assert main(["optimize", "--method", "random", "--orbits", "1", "--budget", "2", "--store", store,
+                 "--run", "mine", *SMALL_FLAGS]) == 0
+    capsys.readouterr()
+    code = main(["optimize", "--method", "ga", "--orbits", "1", "--budget", "2", "--store", store,
+                 "--run", "mine", *SMALL_FLAGS])
+    err = capsys.readouterr().err
+    assert code == 2 and "another configuration" in err and err.count("\n") == 1

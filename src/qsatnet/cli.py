@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from qsatnet.errors import QsatnetError
 
@@ -210,6 +211,51 @@ def _cmd_runs(args) -> int:
     return 0
 
 
+def _csv(text: str, kind=str) -> tuple:
+    try:
+        return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise QsatnetError(f"'{text}' is not a comma list of {kind.__name__} values") from None
+
+
+def _cmd_study(args) -> int:
+    from qsatnet.report import write_report
+    from qsatnet.runs.executors import make_executor
+    from qsatnet.study import StudyConfig, run_study
+
+    changes = {
+        "stations": _csv(args.stations) if args.stations else None,
+        "orbits": _csv(args.orbits, int) if args.orbits else None,
+        "methods": _csv(args.methods) if args.methods else None,
+        "seeds": args.seeds,
+        "budget": args.budget,
+        "batch_size": args.workers,
+    }
+    if args.quick:
+        config = StudyConfig.quick(**changes)
+    else:
+        config = StudyConfig(**{k: v for k, v in changes.items() if v is not None})
+    executor = make_executor(args.workers)
+    bar = _progress_bar("study")
+    try:
+        summaries = run_study(args.out, config, executor=executor,
+                              progress=lambda done, total, label: bar(done, total, None))
+    finally:
+        executor.close()
+    paths = write_report(args.out)
+    print(f"study: {len(summaries)} cells in {args.out}/runs.sqlite")
+    print(f"report: {Path(args.out) / 'index.html'} ({len(paths)} files)")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from qsatnet.report import write_report
+
+    paths = write_report(args.dir)
+    print(f"report: {Path(args.dir) / 'index.html'} ({len(paths)} files)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from qsatnet import __version__
 
@@ -247,6 +293,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     _add_scenario_flags(p)
     p.set_defaults(func=_cmd_baseline)
+
+    p = sub.add_parser("study", help="the whole evaluation grid, then the report (resumable)")
+    p.add_argument("--out", default="study", metavar="DIR", help="study folder (study)")
+    p.add_argument("--stations", metavar="LIST", help="station sets (population,random-land)")
+    p.add_argument("--orbits", metavar="LIST", help="values of D (1,2,3,5)")
+    p.add_argument("--methods", metavar="LIST", help="optimisers (bo-lcb,bo-ei,ga,random)")
+    p.add_argument("--seeds", type=int, metavar="N", help="seeds per cell (1)")
+    p.add_argument("--budget", type=int, metavar="N", help="iterations per cell (1200)")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (1)")
+    p.add_argument("--quick", action="store_true", help="small preset: budget 60, one seed")
+    p.set_defaults(func=_cmd_study)
+
+    p = sub.add_parser("report", help="draw the figures, maps and tables of a study folder")
+    p.add_argument("dir", metavar="DIR")
+    p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("runs", help="list the runs of a store")
     p.add_argument("--store", default="runs.sqlite", metavar="FILE")

@@ -1,0 +1,452 @@
+"""The study report: figure data from a synthetic store, the written files, and no simulation.
+
+The store is filled with made-up rates through the store API, so no test here simulates.
+"""
+
+import csv
+import dataclasses
+import json
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from qsatnet import report
+from qsatnet.errors import QsatnetError
+from qsatnet.runs.store import RunStore
+from qsatnet.search.objective import Outcome
+from qsatnet.stations import population_stations, random_land_stations
+
+N_TOTAL = 12
+ALTITUDE_KM = 550.0
+SETS = ("population", "random-land")
+METHODS = ("bo-lcb", "ga")
+SEEDS = (0, 1)
+ORBITS = (1, 2)
+BUDGET = 40
+
+# A hand-made run: (inclinations, counts, feasible, rate). Calls are the feasible first sightings:
+# 2.0, 1.0, 5.0, 4.0 -> best so far 2, 2, 5, 5; the best 5.0 first at call 3, iteration 5.
+HAND_RUN = "ga-D2-population-seed0"
+HAND_ROWS = [
+    ([10.0, 20.0], [5, 5], False, None),
+    ([30.0, 40.0], [6, 6], True, 2.0),
+    ([30.0, 40.0], [6, 6], True, 2.0),
+    ([50.0, 60.0], [4, 8], True, 1.0),
+    ([70.0, 80.0], [3, 9], True, 5.0),
+    ([10.0, 20.0], [1, 1], False, None),
+    ([70.0, 80.0], [3, 9], True, 5.0),
+    ([90.0, 100.0], [7, 5], True, 4.0),
+]
+HAND_BEST_SO_FAR = [2.0, 2.0, 5.0, 5.0]
+
+
+def _synthetic_rate(inclinations, counts, stations, seed):
+    # Smooth in the design so a repeated design repeats its rate, as a real cache would.
+    base = sum(c * (1.0 + math.sin(math.radians(i))) for i, c in zip(inclinations, counts))
+    return base * (1.0 + 0.1 * seed) * (1.3 if stations == "random-land" else 1.0)
+
+
+def _config(kind, stations, **extra):
+    scenario = {"altitude_km": ALTITUDE_KM, "stations": stations, "station_seed": 0}
+    return {"kind": kind, "scenario": scenario, **extra}
+
+
+def _store_run(store, name, method, d, stations, seed, rows, station_list, config):
+    """Store a run's rows ``(inclinations, counts, feasible, rate)``, marking repeats as cached."""
+    store.open_run(name, method, d, stations, seed, len(rows), config, station_list)
+    seen, stored = set(), []
+    for k, (inc, counts, feasible, rate) in enumerate(rows):
+        key = json.dumps([inc, counts])
+        cached = feasible and key in seen
+        if feasible and not cached:
+            seen.add(key)
+            store.add_simulation(name, key, inc, counts, Outcome(rate, 0.9, 0.5, 0.01))
+        stored.append(
+            {
+                "iteration": k,
+                "x": inc,
+                "label": None,
+                "inclinations": inc,
+                "counts": counts,
+                "feasible": feasible,
+                "cached": cached,
+                "rate": rate,
+                "score": -1.0 if rate is None else rate,
+            }
+        )
+    store.add_iterations(name, stored, b"state")
+    store.mark_finished(name)
+
+
+def _random_rows(rng, d, stations, seed):
+    rows = []
+    for _ in range(BUDGET):
+        if rows and rng.random() < 0.2:
+            rows.append(rows[rng.integers(len(rows))])
+            continue
+        inc = [float(v) for v in rng.integers(0, 180, d)]
+        counts = [int(v) for v in rng.multinomial(N_TOTAL, [1.0 / d] * d)]
+        if rng.random() < 0.15:
+            counts[0] += 1  # off the budget of satellites: penalised, not simulated
+        feasible = sum(counts) == N_TOTAL
+        rate = _synthetic_rate(inc, counts, stations, seed) if feasible else None
+        rows.append((inc, counts, feasible, rate))
+    return rows
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """A store with two station sets, D in {1, 2}, two methods, two seeds and the baselines.
+
+    Returns:
+        ``(out_dir, rows_by_run, station_lists)``.
+    """
+    out = tmp_path_factory.mktemp("study")
+    lists = {
+        "population": population_stations().to_records(),
+        "random-land": random_land_stations(20, seed=3).to_records(),
+    }
+    rng = np.random.default_rng(7)
+    rows_by_run = {}
+    with RunStore(out / "runs.sqlite") as store:
+        for stations in SETS:
+            for d in ORBITS:
+                for method in METHODS:
+                    for seed in SEEDS:
+                        name = f"{method}-D{d}-{stations}-seed{seed}"
+                        rows = (
+                            HAND_ROWS if name == HAND_RUN else _random_rows(rng, d, stations, seed)
+                        )
+                        rows_by_run[name] = rows
+                        _store_run(
+                            store,
+                            name,
+                            method,
+                            d,
+                            stations,
+                            seed,
+                            rows,
+                            lists[stations],
+                            _config("optimize", stations, method=method, n_planes=d),
+                        )
+            bf = [
+                ([float(i)], [N_TOTAL], True, _synthetic_rate([i], [N_TOTAL], stations, 0))
+                for i in range(180)
+            ]
+            name = f"brute-force-{stations}"
+            rows_by_run[name] = bf
+            _store_run(
+                store,
+                name,
+                "brute-force",
+                1,
+                stations,
+                0,
+                bf,
+                lists[stations],
+                _config("brute-force", stations, n_total=N_TOTAL, step_deg=1.0),
+            )
+            eq = [
+                ([0.0, 180.0], [6, 6], True, 3.0),
+                ([60.0, 120.0], [6, 6], True, 7.0),
+                ([45.0, 135.0], [6, 6], True, 6.0),
+            ]
+            name = f"equispaced-D2-{stations}"
+            rows_by_run[name] = eq
+            _store_run(
+                store,
+                name,
+                "equispaced",
+                2,
+                stations,
+                0,
+                eq,
+                lists[stations],
+                _config("equispaced", stations, n_total=N_TOTAL, n_planes=2),
+            )
+        # Label the equispaced trials as the driver does.
+        store._db.execute(
+            "UPDATE evaluations SET label = CASE iteration WHEN 0 THEN 'endpoints' "
+            "WHEN 1 THEN 'interior' ELSE 'mid' END WHERE run LIKE 'equispaced%'"
+        )
+        store._db.commit()
+    return out, rows_by_run, lists
+
+
+@pytest.fixture(scope="module")
+def results(study):
+    out, _, _ = study
+    with RunStore(out / "runs.sqlite") as store:
+        return report.load_results(store)
+
+
+def _refuse(*args, **kwargs):
+    raise AssertionError("the report must not simulate")
+
+
+@pytest.fixture(scope="module")
+def written(study):
+    """The synthetic store's report, written while the simulator and the scheduler refuse to run."""
+    import qsatnet.schedule
+    import qsatnet.simulation
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(qsatnet.simulation, "simulate", _refuse)
+        mp.setattr(qsatnet.schedule, "schedule", _refuse, raising=False)
+        return report.write_report(study[0])
+
+
+def _best(rows):
+    rates = [r for _, _, _, r in rows if r is not None]
+    return max(rates) if rates else None
+
+
+# --- stored results ---------------------------------------------------------------------------------
+def test_reduce_matches_hand_computation(results):
+    runs, _ = results
+    r = next(r for r in runs if r.name == HAND_RUN)
+    assert r.best_so_far_epr_per_s == HAND_BEST_SO_FAR
+    assert r.simulator_calls == 4 and r.iterations == 8
+    assert r.first_call_of_best == 3 and r.first_iteration_of_best == 5
+    assert r.best_rate_epr_per_s == 5.0
+    assert r.best_inclinations_deg == [70.0, 80.0] and r.best_counts == [3, 9]
+
+
+def test_reduce_agrees_with_driver_summary(study, results):
+    from qsatnet.runs.driver import summarize
+
+    runs, _ = results
+    with RunStore(study[0] / "runs.sqlite") as store:
+        for r in runs:
+            s = summarize(store, r.name)
+            assert r.best_rate_epr_per_s == s.best_rate_epr_per_s
+            assert r.best_inclinations_deg == s.best_inclinations_deg
+            assert r.simulator_calls == s.simulator_calls
+            assert r.first_iteration_of_best == s.first_iteration_of_best
+            assert r.iterations == s.iterations
+
+
+def test_best_so_far_is_monotone_and_ends_at_best(results):
+    for r in results[0]:
+        curve = np.array(r.best_so_far_epr_per_s)
+        assert len(curve) == r.simulator_calls
+        assert np.all(np.diff(curve) >= 0)
+        assert curve[-1] == r.best_rate_epr_per_s
+        # The call that first reached the best is where the curve first attains it.
+        assert int(np.argmax(curve == curve[-1])) + 1 == r.first_call_of_best
+
+
+# --- figure data ------------------------------------------------------------------------------------
+def test_rate_by_method_best_mean_min_max(study, results):
+    _, rows_by_run, _ = study
+    charts = report.rate_by_method(results[0])
+    assert sorted(charts) == list(SETS)
+    for stations, chart in charts.items():
+        assert chart.groups == ["D = 1", "D = 2"]
+        assert chart.xlabel == "orbital planes D" and "EPR pairs/s" in chart.ylabel
+        assert stations in chart.title
+        labels = [s.label for s in chart.series]
+        assert labels == ["bo-lcb", "ga", "equispaced (baseline)", "brute-force (baseline)"]
+        for s in chart.series[:2]:
+            for g, d in enumerate(ORBITS):
+                bests = [
+                    _best(rows_by_run[f"{s.label}-D{d}-{stations}-seed{seed}"]) for seed in SEEDS
+                ]
+                assert s.values[g] == max(bests)
+                assert_allclose(s.mean[g], np.mean(bests), rtol=1e-12)
+                assert (s.low[g], s.high[g]) == (min(bests), max(bests))
+        equi, brute = chart.series[2], chart.series[3]
+        assert equi.values == [None, 7.0]
+        assert brute.values[1] is None
+        assert brute.values[0] == _best(rows_by_run[f"brute-force-{stations}"])
+
+
+def test_convergence_lines_mean_and_band(study, results):
+    charts = report.convergence(results[0])
+    assert sorted(charts) == sorted((d, s) for d in ORBITS for s in SETS)
+    chart = charts[(2, "population")]
+    assert chart.xlabel == "simulator calls" and "best-so-far" in chart.ylabel
+    assert "D = 2" in chart.title and "population" in chart.title
+    assert [line.label for line in chart.lines] == [
+        "bo-lcb (mean of 2 seeds)",
+        "ga (mean of 2 seeds)",
+    ]
+    assert chart.references == [("equispaced (baseline)", 7.0)]
+    by_run = {r.name: r.best_so_far_epr_per_s for r in results[0]}
+    other = by_run["ga-D2-population-seed1"]
+    ga = chart.lines[1]
+    n = max(len(other), len(HAND_BEST_SO_FAR))
+    assert ga.x == list(range(1, n + 1))
+    # The shorter run holds its final best after its last call.
+    pad = [c + [c[-1]] * (n - len(c)) for c in (HAND_BEST_SO_FAR, other)]
+    assert_allclose(ga.y, np.mean(pad, axis=0), rtol=1e-12)
+    assert_allclose(ga.low, np.min(pad, axis=0), rtol=0)
+    assert_allclose(ga.high, np.max(pad, axis=0), rtol=0)
+    for line in chart.lines:
+        assert np.all(np.diff(line.y) >= 0)
+
+
+def test_convergence_single_seed_has_no_band(results):
+    one = [r for r in results[0] if r.seed == 0]
+    line = report.convergence(one)[(1, "population")].lines[0]
+    assert line.label == "bo-lcb (1 seed)" and line.low is None and line.high is None
+
+
+def test_five_orbit_comparison_falls_back_to_largest_d(results):
+    chart = report.five_orbit_comparison(results[0])
+    assert chart.groups == list(SETS)
+    assert "D = 2" in chart.title and "no D = 5" in chart.title
+    assert [s.label for s in chart.series] == ["bo-lcb", "ga", "equispaced (baseline)"]
+    assert chart.series[2].values == [7.0, 7.0]
+
+
+def test_five_orbit_comparison_at_five(results):
+    runs = [r for r in results[0] if r.orbits == 2]
+    runs = [dataclasses.replace(r, orbits=5) for r in runs]
+    chart = report.five_orbit_comparison(runs)
+    assert "D = 5" in chart.title and "largest" not in chart.title
+
+
+def test_first_call_of_best(results):
+    charts = report.first_call_of_best(results[0])
+    chart = charts["population"]
+    assert chart.groups == ["D = 1", "D = 2"] and chart.ylabel == "first call of the final best"
+    ga = next(s for s in chart.series if s.label == "ga")
+    calls = {r.name: r.first_call_of_best for r in results[0]}
+    pair = [calls[HAND_RUN], calls["ga-D2-population-seed1"]]
+    assert 3 in ga.points[1] and sorted(ga.points[1]) == sorted(pair)
+    assert ga.values[1] == np.mean(pair) and (ga.low[1], ga.high[1]) == (min(pair), max(pair))
+    assert all(s.label in METHODS for s in chart.series)
+
+
+def test_station_maps(study):
+    maps = report.station_maps(study[2])
+    assert sorted(maps) == list(SETS)
+    assert len(maps["population"].station_lat_deg) == 100
+    assert len(maps["random-land"].station_lon_deg) == 20
+    assert "random-land" in maps["random-land"].title and maps["population"].tracks == []
+
+
+def test_track_maps_use_best_optimizer_design(study, results):
+    _, rows_by_run, _ = study
+    maps = report.track_maps(results[0], study[2])
+    assert sorted(maps) == sorted((s, d) for s in SETS for d in ORBITS)
+    for (stations, d), m in maps.items():
+        names = [f"{meth}-D{d}-{stations}-seed{seed}" for meth in METHODS for seed in SEEDS]
+        best = max(_best(rows_by_run[n]) for n in names)
+        run = next(r for r in results[0] if r.name in names and r.best_rate_epr_per_s == best)
+        planes = [(i, c) for i, c in zip(run.best_inclinations_deg, run.best_counts) if c > 0]
+        assert [t.label for t in m.tracks] == [f"{i:.1f} deg, {c} sats" for i, c in planes]
+        for t, (inc, count) in zip(m.tracks, planes):
+            assert len(t.sat_lat_deg) == count
+            lat = np.array(t.lat_deg)
+            # A circular orbit's ground track reaches latitude min(i, 180 - i); 30 s steps land
+            # within a fraction of a degree of the peak.
+            assert_allclose(np.nanmax(np.abs(lat)), min(inc, 180.0 - inc), atol=0.5)
+            lon = np.array(t.lon_deg)
+            ok = ~np.isnan(lon)
+            assert np.all(np.abs(np.diff(lon)[ok[1:] & ok[:-1]]) < 180.0)
+
+
+def test_ground_track_breaks_at_antimeridian():
+    tracks = report.ground_tracks([53.0], [4], ALTITUDE_KM)
+    (t,) = tracks
+    lon = np.array(t.lon_deg)
+    assert np.isnan(lon).sum() >= 3  # three periods cross the antimeridian at least three times
+    assert t.label == "53.0 deg, 4 sats" and len(t.sat_lon_deg) == 4
+    # At t = 0 the first satellite sits on the ascending node at RAAN 0: lon 0, lat 0.
+    assert_allclose([t.sat_lat_deg[0], t.sat_lon_deg[0]], [0.0, 0.0], atol=1e-9)
+    assert report.ground_tracks([30.0, 60.0], [5, 0], ALTITUDE_KM)[0].label == "30.0 deg, 5 sats"
+
+
+# --- files ------------------------------------------------------------------------------------------
+def test_every_file_written_and_nonempty(study, written):
+    out = study[0]
+    names = {p.name for p in written.paths}
+    expected = {"five_orbits.png", "summary.csv", "report.md", "index.html"}
+    for s in SETS:
+        expected |= {f"rate_by_method_{s}.png", f"first_call_of_best_{s}.png", f"stations_{s}.png"}
+        expected |= {f"convergence_D{d}_{s}.png" for d in ORBITS}
+        expected |= {f"tracks_D{d}_{s}.png" for d in ORBITS}
+    assert names == expected
+    for p in written.paths:
+        assert p.parent == out and p.stat().st_size > 0
+    for _, png in written.figures:
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_index_html_links_every_png_and_is_self_contained(study, written):
+    page = written.index_html.read_text(encoding="utf-8")
+    srcs = re.findall(r'<img src="([^"]+)"', page)
+    assert sorted(srcs) == sorted(p.name for _, p in written.figures)
+    assert all((study[0] / s).is_file() for s in srcs)
+    assert "<script" not in page and "http" not in page
+    assert page.count("<tr>") == 1 + len(written_rows(written))
+
+
+def written_rows(written):
+    with open(written.summary_csv, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_summary_csv_one_row_per_cell(study, written):
+    rows = written_rows(written)
+    assert len(rows) == len(study[1])
+    assert {r["run"] for r in rows} == set(study[1])
+    hand = next(r for r in rows if r["run"] == HAND_RUN)
+    assert hand["method"] == "ga" and hand["stations"] == "population" and hand["D"] == "2"
+    assert float(hand["best_rate_epr_per_s"]) == 5.0
+    assert hand["inclinations_deg"] == "70.00 80.00" and hand["counts"] == "3 9"
+    assert (hand["iterations"], hand["simulator_calls"]) == ("8", "4")
+    assert (hand["first_call_of_best"], hand["first_iteration_of_best"]) == ("3", "5")
+
+
+def test_report_md_has_table_and_figures(written):
+    text = written.report_md.read_text(encoding="utf-8")
+    for _, p in written.figures:
+        assert f"]({p.name})" in text
+    assert "first call of best" in text and HAND_RUN in text
+    assert "endpoints 3, interior 7, mid 6" in text
+
+
+# --- no simulation ----------------------------------------------------------------------------------
+def test_report_does_not_simulate(written):
+    # The fixture wrote the whole report with simulate() and schedule() patched to raise.
+    assert all(p.stat().st_size > 0 for p in written.paths)
+
+
+def test_report_module_never_imports_the_simulator(study, tmp_path):
+    (tmp_path / "runs.sqlite").write_bytes((study[0] / "runs.sqlite").read_bytes())
+    code = (
+        "import sys; from qsatnet.report import write_report; write_report(sys.argv[1]); "
+        "bad = [m for m in ('qsatnet.simulation', 'qsatnet.schedule', 'matplotlib.pyplot') "
+        "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)], check=False, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# --- errors -----------------------------------------------------------------------------------------
+def test_missing_store_names_path_and_fix(tmp_path):
+    with pytest.raises(QsatnetError, match=r"runs\.sqlite.*qsatnet study --out"):
+        report.write_report(tmp_path)
+    assert not (tmp_path / "runs.sqlite").exists()
+
+
+def test_empty_store_is_an_error(tmp_path):
+    RunStore(tmp_path / "runs.sqlite").close()
+    with pytest.raises(QsatnetError, match="holds no runs"):
+        report.write_report(tmp_path)
+
+
+def test_not_a_store_is_an_error(tmp_path):
+    (tmp_path / "runs.sqlite").write_text("not a database")
+    with pytest.raises(QsatnetError, match="not a qsatnet run store"):
+        report.write_report(tmp_path)

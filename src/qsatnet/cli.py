@@ -242,17 +242,17 @@ def _cmd_study(args) -> int:
                               progress=lambda done, total, label: bar(done, total, None))
     finally:
         executor.close()
-    paths = write_report(args.out)
-    print(f"study: {len(summaries)} cells in {args.out}/runs.sqlite")
-    print(f"report: {Path(args.out) / 'index.html'} ({len(paths)} files)")
+    files = write_report(args.out)
+    print(f"study: {len(summaries)} cells in {Path(args.out) / 'runs.sqlite'}")
+    print(f"report: {files.index_html} ({len(files.paths)} files)")
     return 0
 
 
 def _cmd_report(args) -> int:
     from qsatnet.report import write_report
 
-    paths = write_report(args.dir)
-    print(f"report: {Path(args.dir) / 'index.html'} ({len(paths)} files)")
+    files = write_report(args.dir)
+    print(f"report: {files.index_html} ({len(files.paths)} files)")
     return 0
 
 

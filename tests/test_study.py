@@ -1,0 +1,60 @@
+"""The study grid: cells, resumption cell by cell, the CLI end to end on a tiny grid."""
+
+import pytest
+
+from qsatnet.cli import main
+from qsatnet.errors import QsatnetError
+from qsatnet.runs.store import RunStore
+from qsatnet.scenario import OrbitPlane, Scenario
+from qsatnet.study import Cell, StudyConfig, cells, run_study
+
+TINY = Scenario(orbits=(OrbitPlane(53.0, 12),), duration_s=3600.0, step_s=300.0)
+
+
+def test_grid_cells():
+    cfg = StudyConfig(stations=("population",), orbits=(1, 2), methods=("ga", "random"), seeds=2)
+    grid = cells(cfg)
+    assert grid[0] == Cell("population", 1, "brute-force", 0)
+    assert Cell("population", 2, "equispaced", 0) in grid
+    assert sum(not c.is_baseline for c in grid) == 2 * 2 * 2
+    assert len(grid) == 2 + 8
+
+
+def test_quick_preset():
+    q = StudyConfig.quick()
+    assert q.budget == 60 and q.seeds == 1 and q.orbits == (1, 2, 3, 5)
+    assert StudyConfig.quick(budget=10).budget == 10
+
+
+@pytest.mark.parametrize("kwargs", [{"methods": ("sgd",)}, {"orbits": (0,)}, {"seeds": 0}])
+def test_bad_config(kwargs):
+    with pytest.raises(QsatnetError):
+        StudyConfig(**kwargs)
+
+
+def test_study_resumes_and_does_not_recompute(tmp_path, monkeypatch):
+    cfg = StudyConfig(stations=("population",), orbits=(1, 2), methods=("random",), budget=4,
+                      brute_force_step_deg=45.0)
+    ticks = []
+    first = run_study(tmp_path, cfg, scenario=TINY, progress=lambda d, t, label: ticks.append((d, t)))
+    assert ticks[-1] == (4 + 4 + 3 + 4, 15)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        assert {r.method for r in store.runs()} == {"brute-force", "equispaced", "random"}
+        assert all(r.status == "finished" for r in store.runs())
+    import qsatnet.runs.driver as driver
+
+    monkeypatch.setattr(driver, "simulate_design", lambda *a: (_ for _ in ()).throw(AssertionError))
+    again = run_study(tmp_path, cfg, scenario=TINY)
+    assert [s.best_rate_epr_per_s for s in again] == [s.best_rate_epr_per_s for s in first]
+
+
+def test_cli_study_and_report(tmp_path, capsys):
+    out = tmp_path / "st"
+    code = main(["study", "--out", str(out), "--stations", "population", "--orbits", "1",
+                 "--methods", "random", "--budget", "2", "--quick"])
+    assert code == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "index.html" in text and (out / "index.html").stat().st_size > 0
+    assert (out / "summary.csv").read_text().count("\n") >= 3
+    assert main(["report", str(out)]) == 0
+    assert main(["report", str(tmp_path / "none")]) == 2

@@ -58,3 +58,17 @@ def test_cli_study_and_report(tmp_path, capsys):
     assert (out / "summary.csv").read_text().count("\n") >= 3
     assert main(["report", str(out)]) == 0
     assert main(["report", str(tmp_path / "none")]) == 2
+
+
+def test_concurrent_cells_same_results(tmp_path):
+    from qsatnet.runs.executors import ProcessExecutor
+
+    cfg = StudyConfig(stations=("population",), orbits=(1, 2), methods=("random", "ga"), budget=6,
+                      brute_force_step_deg=60.0)
+    serial = run_study(tmp_path / "a", cfg, scenario=TINY)
+    ex = ProcessExecutor(2)
+    try:
+        both = run_study(tmp_path / "b", cfg, scenario=TINY, executor=ex, concurrent_cells=2)
+    finally:
+        ex.close()
+    assert [(s.run, s.best_rate_epr_per_s) for s in both] == [(s.run, s.best_rate_epr_per_s) for s in serial]

@@ -7,6 +7,7 @@ stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -117,6 +118,23 @@ def _progress_bar(label: str):
     return update
 
 
+def _executor(args):
+    """The executor the flags ask for: Dask (--dask), worker processes (--workers N) or serial."""
+    from qsatnet.runs.executors import make_executor
+
+    if getattr(args, "dask", None):
+        from qsatnet.runs.dask_executor import make_dask_executor
+
+        return make_dask_executor(args.dask)
+    return make_executor(args.workers or 1)
+
+
+def _batch_size(args, executor) -> int:
+    # One point per worker unless --workers says otherwise; results depend on it, not on where
+    # the evaluations run.
+    return args.workers or executor.workers
+
+
 def _open_store(path: str):
     from qsatnet.runs.store import RunStore
 
@@ -125,15 +143,15 @@ def _open_store(path: str):
 
 def _cmd_optimize(args) -> int:
     from qsatnet.runs.driver import OptimizeConfig, optimize
-    from qsatnet.runs.executors import make_executor
 
     scenario = scenario_from_args(args)
     config = OptimizeConfig(
         method=args.method, n_planes=args.orbits, budget=args.budget, seed=args.seed,
-        batch_size=args.workers, min_sats=args.min_sats, allocation=args.allocation,
+        batch_size=args.workers or 1, min_sats=args.min_sats, allocation=args.allocation,
     )
     config.space(scenario.n_satellites)  # validate D, min_sats, allocation before any work
-    executor = make_executor(args.workers)
+    executor = _executor(args)
+    config = dataclasses.replace(config, batch_size=_batch_size(args, executor))
     try:
         with _open_store(args.store) as store:
             summary = optimize(scenario, config, store, run=args.run, executor=executor,
@@ -146,12 +164,11 @@ def _cmd_optimize(args) -> int:
 
 def _cmd_baseline(args) -> int:
     from qsatnet.runs.driver import baseline
-    from qsatnet.runs.executors import make_executor
 
     scenario = scenario_from_args(args)
     if args.kind == "equispaced" and args.orbits is None:
         raise QsatnetError("baseline equispaced needs --orbits D, e.g. --orbits 3")
-    executor = make_executor(args.workers)
+    executor = _executor(args)
     try:
         with _open_store(args.store) as store:
             summary = baseline(scenario, args.kind, store, n_planes=args.orbits or 1,
@@ -220,7 +237,6 @@ def _csv(text: str, kind=str) -> tuple:
 
 def _cmd_study(args) -> int:
     from qsatnet.report import write_report
-    from qsatnet.runs.executors import make_executor
     from qsatnet.study import StudyConfig, run_study
 
     changes = {
@@ -229,17 +245,18 @@ def _cmd_study(args) -> int:
         "methods": _csv(args.methods) if args.methods else None,
         "seeds": args.seeds,
         "budget": args.budget,
-        "batch_size": args.workers,
     }
+    executor = _executor(args)
+    changes["batch_size"] = _batch_size(args, executor)
     if args.quick:
         config = StudyConfig.quick(**changes)
     else:
         config = StudyConfig(**{k: v for k, v in changes.items() if v is not None})
-    executor = make_executor(args.workers)
     bar = _progress_bar("study")
     try:
         summaries = run_study(args.out, config, executor=executor,
-                              progress=lambda done, total, label: bar(done, total, None))
+                              progress=lambda done, total, label: bar(done, total, None),
+                              concurrent_cells=executor.workers)
     finally:
         executor.close()
     files = write_report(args.out)
@@ -301,7 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", metavar="LIST", help="optimisers (bo-lcb,bo-ei,ga,random)")
     p.add_argument("--seeds", type=int, metavar="N", help="seeds per cell (1)")
     p.add_argument("--budget", type=int, metavar="N", help="iterations per cell (1200)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (1)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (1)")
+    p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address, or local:N")
     p.add_argument("--quick", action="store_true", help="small preset: budget 60, one seed")
     p.set_defaults(func=_cmd_study)
 
@@ -319,7 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--store", default="runs.sqlite", metavar="FILE", help="run store (runs.sqlite)")
     p.add_argument("--run", metavar="NAME", help="run name (default: from method, D, stations, seed)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (1)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes, and points per optimiser step (1)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="run evaluations on a Dask cluster: tcp://host:8786, or local:N")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,6 +7,8 @@ evaluation, and finished cells are read back without recomputing (SPEC.md s.9).
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -111,6 +113,7 @@ def run_study(
     scenario: Scenario | None = None,
     executor=None,
     progress: Callable[[int, int, str], None] | None = None,
+    concurrent_cells: int = 1,
 ) -> list[RunSummary]:
     """Run (or resume) every cell of the grid into ``out_dir/runs.sqlite``.
 
@@ -121,6 +124,9 @@ def run_study(
             replaced by each design).
         executor: where simulator calls run (serial by default).
         progress: ``progress(done, total, label)`` after every stored iteration of the grid.
+        concurrent_cells: cells driven at once (threads of this process, each with its own
+            store connection; the simulations themselves run on the executor). Cells are
+            independent, so the results do not depend on it.
 
     Returns:
         One summary per cell, in grid order.
@@ -131,28 +137,35 @@ def run_study(
     grid = cells(config)
     sizes = [cell_size(c, config) for c in grid]
     total = sum(sizes)
-    summaries = []
-    with RunStore(out / "runs.sqlite") as store:
-        before = 0
-        for cell, size in zip(grid, sizes):
-            sc = base.replace(stations=cell.stations)
-            stations = scenario_stations(sc)
-            label = f"{cell.stations} D={cell.orbits} {cell.method}"
+    done = [0] * len(grid)
+    lock = threading.Lock()
+    RunStore(out / "runs.sqlite").close()  # create the schema once, before any thread
 
-            def tick(done, _total, _best, before=before, label=label):
+    def run_cell(i: int) -> RunSummary:
+        cell = grid[i]
+        sc = base.replace(stations=cell.stations)
+        stations = scenario_stations(sc)
+        label = f"{cell.stations} D={cell.orbits} {cell.method}"
+
+        def tick(n, _total, _best):
+            with lock:
+                done[i] = n
                 if progress:
-                    progress(before + done, total, label)
+                    progress(sum(done), total, label)
 
+        with RunStore(out / "runs.sqlite") as store:
             if cell.is_baseline:
                 s = baseline(sc, cell.method, store, n_planes=cell.orbits,
                              step_deg=config.brute_force_step_deg, executor=executor,
                              progress=tick, stations=stations)
             else:
-                cfg = OptimizeConfig(cell.method, cell.orbits, budget=config.budget, seed=cell.seed,
-                                     batch_size=config.batch_size)
+                cfg = OptimizeConfig(cell.method, cell.orbits, budget=config.budget,
+                                     seed=cell.seed, batch_size=config.batch_size)
                 s = optimize(sc, cfg, store, executor=executor, progress=tick, stations=stations)
-            summaries.append(s)
-            before += size
-            if progress:
-                progress(before, total, label)
-    return summaries
+        tick(sizes[i], None, None)
+        return s
+
+    if concurrent_cells <= 1:
+        return [run_cell(i) for i in range(len(grid))]
+    with ThreadPoolExecutor(max_workers=concurrent_cells) as pool:
+        return list(pool.map(run_cell, range(len(grid))))

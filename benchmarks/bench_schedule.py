@@ -75,8 +75,24 @@ WORKLOADS = {
     # name: (n_samples, n_sat, n_sta, radius, exact samples)
     "reference": (DAY_SAMPLES, 100, 100, 0.06, 96),
     "starlink-100": (DAY_SAMPLES, 1584, 100, 0.06, 24),
-    "starlink-1000": (8, 1584, 1000, 0.04, 0),
+    "starlink-1000": (4, 1584, 1000, 0.04, 0),
 }
+
+
+def _simulated_links():
+    """Candidate links of one day of the default scenario, from the simulator's own geometry."""
+    from qsatnet.orbits import Constellation, time_grid_s
+    from qsatnet.scenario import Scenario
+    from qsatnet.simulation import candidate_links, scenario_stations
+
+    sc = Scenario()
+    stations = scenario_stations(sc)
+    const = Constellation.from_planes(sc.orbits, sc.altitude_km)
+    t_s = time_grid_s(sc.duration_s, sc.step_s)
+    lt, ls, la, lb, lr = candidate_links(sc, stations, t_s, const)
+    offsets = np.searchsorted(lt, np.arange(t_s.shape[0] + 1)).astype(np.int64)
+    links = (offsets, ls.astype(np.int32), la.astype(np.int32), lb.astype(np.int32), lr)
+    return links, const.n_satellites, len(stations)
 
 
 def _time(n_runs, fn, *args, **kwargs):
@@ -94,6 +110,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer samples on the big workloads")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--only", default=None, help="comma-separated workload names")
+    ap.add_argument(
+        "--sim",
+        action="store_true",
+        help="add the reference scenario's own links (qsatnet.simulation)",
+    )
     args = ap.parse_args(argv)
     names = args.only.split(",") if args.only else list(WORKLOADS)
 
@@ -108,12 +129,18 @@ def main(argv=None) -> int:
     )
     print(header)
     print("-" * len(header))
+    if args.sim:
+        names.append("sim-reference")
     for name in names:
-        n_samples, n_sat, n_sta, radius, n_exact = WORKLOADS[name]
-        if args.quick and name != "reference":
-            n_samples = min(n_samples, 96 if n_sta <= 100 else 2)
-        rng = np.random.default_rng(12345)
-        links = synthetic_links(rng, n_samples, n_sat, n_sta, radius)
+        if name == "sim-reference":
+            links, n_sat, n_sta = _simulated_links()
+            n_samples, n_exact = links[0].shape[0] - 1, 96
+        else:
+            n_samples, n_sat, n_sta, radius, n_exact = WORKLOADS[name]
+            if args.quick and name != "reference":
+                n_samples = min(n_samples, 96 if n_sta <= 100 else 2)
+            rng = np.random.default_rng(12345)
+            links = synthetic_links(rng, n_samples, n_sat, n_sta, radius)
         offsets, sat, a, b, rate = links
         lps = sat.shape[0] / max(n_samples, 1)
         exact_sub = None

@@ -139,6 +139,12 @@ def test_every_matching_path_equals_reference():
     np.testing.assert_array_equal(schedule(*inst), ref)
 
 
+def test_parallel_chunks_equal_reference():
+    """Enough samples that the compiled pass splits them over threads."""
+    inst = random_links(np.random.default_rng(5), 300, 3, 7, 0.2)
+    np.testing.assert_array_equal(schedule(*inst), greedy_backoff_reference(*inst))
+
+
 def test_backoff_rounds_equal_reference():
     """One satellite is the best for every pair: all matched pairs but one back off."""
     rng = np.random.default_rng(3)

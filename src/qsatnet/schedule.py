@@ -31,15 +31,15 @@ there. On inputs without ties in the matching weights, every path gives the same
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from qsatnet.errors import QsatnetError
 
 SCHEDULERS = ("greedy-backoff", "global-greedy", "exact")
 
-# A component of up to this many stations is matched by the subset DP (2^k * k steps: ~0.2 ms at
-# 14); larger ones go to the blossom algorithm, whose Python round trip costs about as much.
-_DP_MAX_STATIONS = 14
+# A component of up to this many stations is matched by the subset DP (2^k * k steps: ~10 us at
+# 10, ~0.2 ms at 14); larger ones go to the blossom matcher, faster from about 11 stations on.
+_DP_MAX_STATIONS = 10
 
 # Up to this many stations a component goes to the compiled dense blossom matcher (O(k^3) time,
 # O(k^2) memory); larger ones to rustworkx, which is faster on big sparse components.
@@ -896,6 +896,63 @@ def _gb_kernel(
             sta_free[sta_b[i]] = True
 
 
+@njit(cache=True, parallel=True)
+def _gb_parallel(
+    offsets,
+    sat,
+    sta_a,
+    sta_b,
+    rate,
+    n_sat,
+    n_sta,
+    samples,
+    ext_cnt,
+    ext_a,
+    ext_b,
+    chosen,
+    rounds,
+    status,
+    out_cnt,
+    out_a,
+    out_b,
+    out_w,
+    out_comp,
+    dp_max,
+    blossom_max,
+    n_chunks,
+):
+    """:func:`_gb_kernel` over ``n_chunks`` interleaved slices of ``samples``, in parallel.
+
+    Samples are independent and every output is written at the sample's own indices, so the
+    slices never race. Interleaving spreads the hard samples (a busy sky lasts several samples).
+    """
+    for c in prange(n_chunks):
+        part = samples[c::n_chunks].copy()
+        _gb_kernel(
+            offsets,
+            sat,
+            sta_a,
+            sta_b,
+            rate,
+            n_sat,
+            n_sta,
+            part,
+            ext_cnt,
+            ext_a,
+            ext_b,
+            chosen,
+            rounds,
+            status,
+            out_cnt,
+            out_a,
+            out_b,
+            out_w,
+            out_comp,
+            dp_max,
+            blossom_max,
+        )
+
+
 def _exact_int_weights(w):
     """Python ints proportional to the float weights ``(n,)``, exactly where the span allows.
 
@@ -969,7 +1026,9 @@ def _greedy_backoff(
     out_comp = np.zeros(n_links, np.int64)
     samples = np.flatnonzero(np.diff(offsets) > 0)
     while samples.shape[0]:
-        _gb_kernel(
+        # a few chunks per thread balance the load; tiny inputs are not worth the threads
+        n_chunks = max(1, min(4 * get_num_threads(), samples.shape[0] // 64))
+        _gb_parallel(
             offsets,
             sat,
             sta_a,
@@ -991,6 +1050,7 @@ def _greedy_backoff(
             out_comp,
             dp_max,
             blossom_max,
+            n_chunks,
         )
         samples = samples[status[samples] == _SUSPENDED]
         fallback[samples] = True

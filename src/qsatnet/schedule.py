@@ -17,15 +17,18 @@ form. ``offsets`` is ``(n_samples + 1,)`` int64 and the links of sample ``t`` ar
 sta_b``) and ``rate`` (``(n_links,)`` float64, pairs/s, > 0). Within a sample, links are sorted by
 ``(sat, sta_a, sta_b)`` and each triple appears once.
 
-How ``greedy-backoff`` is made fast: one compiled pass over all samples builds the pair weights,
-fixes the edges that every maximum-weight matching must contain (an edge heavier than the heaviest
-other edges at its two ends together), splits what is left of the station graph into connected
-components, and matches each component exactly: a single pair directly, up to
-``_DP_MAX_STATIONS`` stations by dynamic programming over station subsets. A sample whose round
-has a larger component is suspended; its large components are matched by the exact blossom
-algorithm of rustworkx on exact integer weights, and the compiled pass resumes the sample from
-there. On inputs without ties in the matching weights, every path gives the same schedule as
-:func:`greedy_backoff_reference`.
+How ``greedy-backoff`` is made fast: one compiled pass over all samples (split over threads)
+builds the pair weights, fixes the edges that every maximum-weight matching must contain (an edge
+heavier than the heaviest other edges at its two ends together), splits what is left of the
+station graph into connected components, and matches each component exactly: a single pair
+directly, up to ``_DP_MAX_STATIONS`` stations by dynamic programming over station subsets, up to
+``_BLOSSOM_MAX_STATIONS`` by a compiled Edmonds blossom matcher on integer weights. A sample whose
+round has a larger component is suspended; its large components are matched by the blossom
+algorithm of rustworkx on exactly scaled integer weights, and the compiled pass resumes the sample
+from there. On inputs without ties in the matching weights, every path gives the same schedule as
+:func:`greedy_backoff_reference`; with ties, each path picks one of the maximum-weight matchings,
+deterministically. The compiled blossom matcher rounds weights to 2^-52 of its component's
+heaviest edge, so matchings whose totals differ by less than that are treated as tied.
 """
 
 from __future__ import annotations

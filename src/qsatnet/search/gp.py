@@ -25,7 +25,7 @@ LOG_2PI = np.log(2.0 * np.pi)
 # Bounds for unit-cube inputs and standardised targets. Lengthscales above ~10 make a dimension
 # irrelevant, so a larger bound only slows the optimiser; the noise floor keeps the Cholesky
 # factor well conditioned even for a deterministic objective (1e-6 of the target variance).
-LOG_LENGTHSCALE_BOUNDS = (np.log(1e-2), np.log(20.0))
+LOG_LENGTHSCALE_BOUNDS = (np.log(1e-2), np.log(2.0))
 LOG_SIGNAL_VAR_BOUNDS = (np.log(5e-2), np.log(20.0))
 LOG_NOISE_VAR_BOUNDS = (np.log(1e-6), np.log(0.5))
 

@@ -409,9 +409,9 @@ class BayesianOptimizer(Optimizer):
     starts while there are at most ``restart_max_points`` feasible points).
 
     Refit policy: hyperparameters are refitted whenever the number of feasible observations has
-    grown by a factor ``refit_growth`` (default 1.1) since the last fit, so every step up to 10
-    points, every 10th step near 100 and every 100th near 1000: about 60 fits over a 1200-point
-    run instead of 1200. Between fits the hyperparameters are frozen and the posterior is
+    grown by a factor ``refit_growth`` (default 1.1) since the last fit: at 10, 11, 13, 15, 17,
+    ..., every 10th step near 100 and every 100th near 1000, so 47 fits over a 1200-point run
+    instead of 1191. Between fits the hyperparameters are frozen and the posterior is
     conditioned on every observation (standardisation included) at each ask; at 1000 points the
     factorisation costs ~20 ms, so the posterior is rebuilt from the record rather than carried,
     which keeps the pickled state small and resumption exact. ``refit_growth=1`` refits at every
@@ -490,7 +490,9 @@ class BayesianOptimizer(Optimizer):
         n_ok = int(ok.sum())
         if n_ok < 2 or self.n_told < self.options["n_init"]:
             return
-        due = max(self._n_at_fit + 1, math.ceil(self._n_at_fit * self.options["refit_growth"]))
+        # The 1e-9 keeps 10 * 1.1 = 11.000000000000002 from rounding up to 12.
+        grown = math.ceil(self._n_at_fit * self.options["refit_growth"] - 1e-9)
+        due = max(self._n_at_fit + 1, grown)
         if self.theta is None or n_ok >= due:
             restarts = (
                 self.options["n_restarts"] if n_ok <= self.options["restart_max_points"] else 0

@@ -140,7 +140,7 @@ def test_every_matching_path_equals_reference():
 
 
 def test_parallel_chunks_equal_reference():
-    """Enough samples that the compiled pass splits them over threads."""
+    """Many samples in one compiled pass, some needing each matching path."""
     inst = random_links(np.random.default_rng(5), 300, 3, 7, 0.2)
     np.testing.assert_array_equal(schedule(*inst), greedy_backoff_reference(*inst))
 

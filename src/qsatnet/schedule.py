@@ -17,7 +17,7 @@ form. ``offsets`` is ``(n_samples + 1,)`` int64 and the links of sample ``t`` ar
 sta_b``) and ``rate`` (``(n_links,)`` float64, pairs/s, > 0). Within a sample, links are sorted by
 ``(sat, sta_a, sta_b)`` and each triple appears once.
 
-How ``greedy-backoff`` is made fast: one compiled pass over all samples (split over threads)
+How ``greedy-backoff`` is made fast: one compiled pass over all samples
 builds the pair weights, fixes the edges that every maximum-weight matching must contain (an edge
 heavier than the heaviest other edges at its two ends together), splits what is left of the
 station graph into connected components, and matches each component exactly: a single pair
@@ -34,7 +34,7 @@ heaviest edge, so matchings whose totals differ by less than that are treated as
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit
 
 from qsatnet.errors import QsatnetError
 
@@ -899,8 +899,8 @@ def _gb_kernel(
             sta_free[sta_b[i]] = True
 
 
-@njit(cache=True, parallel=True)
-def _gb_parallel(
+@njit(cache=True)
+def _gb_chunks(
     offsets,
     sat,
     sta_a,
@@ -924,12 +924,11 @@ def _gb_parallel(
     blossom_max,
     n_chunks,
 ):
-    """:func:`_gb_kernel` over ``n_chunks`` interleaved slices of ``samples``, in parallel.
+    """:func:`_gb_kernel` over ``n_chunks`` interleaved slices of ``samples``, one after another.
 
-    Samples are independent and every output is written at the sample's own indices, so the
-    slices never race. Interleaving spreads the hard samples (a busy sky lasts several samples).
+    Samples are independent and every output is written at the sample's own indices.
     """
-    for c in prange(n_chunks):
+    for c in range(n_chunks):
         part = samples[c::n_chunks].copy()
         _gb_kernel(
             offsets,
@@ -1029,9 +1028,10 @@ def _greedy_backoff(
     out_comp = np.zeros(n_links, np.int64)
     samples = np.flatnonzero(np.diff(offsets) > 0)
     while samples.shape[0]:
-        # a few chunks per thread balance the load; tiny inputs are not worth the threads
-        n_chunks = max(1, min(4 * get_num_threads(), samples.shape[0] // 64))
-        _gb_parallel(
+        # One thread per process: numba's thread pool is neither fork- nor thread-safe, and
+        # parallel runs use worker processes instead.
+        n_chunks = 1
+        _gb_chunks(
             offsets,
             sat,
             sta_a,

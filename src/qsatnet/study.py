@@ -25,6 +25,8 @@ STATION_SETS = ("population", "random-land")
 ORBIT_COUNTS = (1, 2, 3, 5)
 QUICK_BUDGET = 60
 QUICK_BRUTE_FORCE_STEP_DEG = 5.0
+# The quick preset samples the day every 5 minutes (288 samples) to finish in minutes.
+QUICK_STEP_S = 300.0
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,8 @@ class StudyConfig:
         budget: iterations per optimiser cell.
         brute_force_step_deg: inclination step of the D = 1 brute-force baseline.
         batch_size: points per optimiser step (the number of workers).
+        scenario_overrides: scenario fields every cell changes (the quick preset samples the
+            day every QUICK_STEP_S seconds instead of 30).
     """
 
     stations: tuple[str, ...] = STATION_SETS
@@ -48,7 +52,7 @@ class StudyConfig:
     budget: int = 1200
     brute_force_step_deg: float = 1.0
     batch_size: int = 1
-    extra: dict = field(default_factory=dict)
+    scenario_overrides: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for m in self.methods:
@@ -66,8 +70,9 @@ class StudyConfig:
 
     @classmethod
     def quick(cls, **changes) -> StudyConfig:
-        """The small preset: budget 60, one seed, a 5 deg brute-force sweep."""
-        base = {"budget": QUICK_BUDGET, "seeds": 1, "brute_force_step_deg": QUICK_BRUTE_FORCE_STEP_DEG}
+        """The small preset: budget 60, one seed, a 5 deg brute-force sweep, 5-minute samples."""
+        base = {"budget": QUICK_BUDGET, "seeds": 1, "brute_force_step_deg": QUICK_BRUTE_FORCE_STEP_DEG,
+                "scenario_overrides": {"step_s": QUICK_STEP_S}}
         base.update({k: v for k, v in changes.items() if v is not None})
         return cls(**base)
 
@@ -133,7 +138,7 @@ def run_study(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    base = scenario or Scenario()
+    base = (scenario or Scenario()).replace(**config.scenario_overrides)
     grid = cells(config)
     sizes = [cell_size(c, config) for c in grid]
     total = sum(sizes)

@@ -127,10 +127,14 @@ def test_predict_with_grad_matches_predict_and_finite_differences():
     m_ref, v_ref = post.predict(xq[None, :])
     assert_allclose([mean, var], [m_ref[0], v_ref[0]], rtol=1e-10)
     h = 1e-6
-    fd_mean = [(post.predict((xq + h * e)[None])[0] - post.predict((xq - h * e)[None])[0]) / (2 * h)
-               for e in np.eye(3)]
-    fd_var = [(post.predict((xq + h * e)[None])[1] - post.predict((xq - h * e)[None])[1]) / (2 * h)
-              for e in np.eye(3)]
+    fd_mean = [
+        (post.predict((xq + h * e)[None])[0] - post.predict((xq - h * e)[None])[0]) / (2 * h)
+        for e in np.eye(3)
+    ]
+    fd_var = [
+        (post.predict((xq + h * e)[None])[1] - post.predict((xq - h * e)[None])[1]) / (2 * h)
+        for e in np.eye(3)
+    ]
     assert_allclose(dmean, np.ravel(fd_mean), rtol=1e-5, atol=1e-7)
     assert_allclose(dvar, np.ravel(fd_var), rtol=1e-5, atol=1e-7)
 

@@ -311,12 +311,16 @@ def test_log_expected_improvement_matches_direct_formula_and_is_smooth():
     for e in edges:
         lo, hi = _log_h(np.array([e - 1e-9, e + 1e-9]))[0]
         assert_allclose(lo, hi, rtol=1e-7)
-    value, dmu, dsigma = log_expected_improvement(np.array([0.3]), np.array([0.7]), 1.0)
+    _, dmu, dsigma = log_expected_improvement(np.array([0.3]), np.array([0.7]), 1.0)
     h = 1e-6
-    fd_mu = (log_expected_improvement(np.array([0.3 + h]), np.array([0.7]), 1.0)[0]
-             - log_expected_improvement(np.array([0.3 - h]), np.array([0.7]), 1.0)[0]) / (2 * h)
-    fd_sigma = (log_expected_improvement(np.array([0.3]), np.array([0.7 + h]), 1.0)[0]
-                - log_expected_improvement(np.array([0.3]), np.array([0.7 - h]), 1.0)[0]) / (2 * h)
+    fd_mu = (
+        log_expected_improvement(np.array([0.3 + h]), np.array([0.7]), 1.0)[0]
+        - log_expected_improvement(np.array([0.3 - h]), np.array([0.7]), 1.0)[0]
+    ) / (2 * h)
+    fd_sigma = (
+        log_expected_improvement(np.array([0.3]), np.array([0.7 + h]), 1.0)[0]
+        - log_expected_improvement(np.array([0.3]), np.array([0.7 - h]), 1.0)[0]
+    ) / (2 * h)
     assert_allclose([dmu[0], dsigma[0]], [fd_mu[0], fd_sigma[0]], rtol=1e-6)
 
 
@@ -325,8 +329,9 @@ def test_bo_refit_schedule_is_geometric():
     drive(opt, lambda x: -np.sum((x - 0.3) ** 2, axis=1), 60)
     # Fits at 10, 11, 13, 15, 17, 19, 21, 24, 27, 30, 33, 37, 41, 46, 51, 57: 16 instead of 51.
     assert opt.n_fits == 16
-    every = make_optimizer("bo-lcb", np.tile([0.0, 1.0], (2, 1)), 0, n_candidates=64,
-                           refit_growth=1.0)
+    every = make_optimizer(
+        "bo-lcb", np.tile([0.0, 1.0], (2, 1)), 0, n_candidates=64, refit_growth=1.0
+    )
     drive(every, lambda x: -np.sum((x - 0.3) ** 2, axis=1), 30)
     assert every.n_fits == 21
 

@@ -253,9 +253,7 @@ class GPPosterior:
         var = np.maximum(self.signal_var - np.sum(v**2, axis=0), 0.0)
         return mean, var
 
-    def predict_with_grad(
-        self, x: np.ndarray
-    ) -> tuple[float, float, np.ndarray, np.ndarray]:
+    def predict_with_grad(self, x: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
         """Posterior mean and latent variance at one point, with their input gradients.
 
         Args:

@@ -14,7 +14,9 @@ Contract shared by all methods (tested in ``tests/test_optimizers.py``):
   ``numpy.random.Generator`` seeded once, no clock, no global random state, no disk.
 - An optimiser pickles, and an unpickled copy continues exactly as the original would. The
   state is data (told points, hyperparameters, generator), never a cache, so pickles stay small
-  (tens of kB at 1000 observations) and resumption is bit-exact.
+  (~150 kB at 1000 observations in 9 dimensions) and resumption is bit-exact on the same
+  NumPy/BLAS build and thread count (BLAS threading changes the last bits of a factorisation,
+  and BO trajectories follow them).
 - ``ask(n)`` returns ``(n, dim)`` points inside the bounds; ``n > 1`` is a batch for parallel
   workers. ``tell(x, y)`` takes ``(m, dim)`` points and ``(m,)`` scores. Partial tells are
   allowed for every method: points may be told in any grouping and order, and points that were
@@ -434,8 +436,9 @@ class BayesianOptimizer(Optimizer):
     Batches: ``ask(n)`` picks points one at a time and conditions the posterior on each as if it
     had scored its posterior mean (kriging believer), with a block Cholesky update and no
     refit. Points asked but not yet told are kept as pending and treated the same way, so
-    asynchronous workers calling ``ask()`` repeatedly get distinct points. The first ``n_init``
-    points (told or pending) are uniform random.
+    asynchronous workers calling ``ask()`` repeatedly get distinct points (``clear_pending()``
+    forgets them, e.g. after a worker died). The first ``n_init`` points (told or pending) are
+    uniform random.
     """
 
     method = "bo"
@@ -584,7 +587,7 @@ class BayesianOptimizer(Optimizer):
             out[i] = u
         return out
 
-    def _clear_pending(self) -> None:
+    def clear_pending(self) -> None:
         """Forget asked-but-untold points (e.g. after a worker died)."""
         self._pending = np.empty((0, self.dim))
 

@@ -16,14 +16,17 @@ import statistics
 import subprocess
 import sys
 
+STARLINK = [[53.0, 22, 5.0 * k] for k in range(72)]
+LAND_1000 = {"stations": "random-land", "station_count": 1000}
+# name -> (scenario fields, hours simulated); times are scaled to one simulated day.
 CASES = {
-    "reference (5x20, population, greedy-backoff)": {},
-    "starlink 72x22 @53, population": {"orbits": [[53.0, 22, 5.0 * k] for k in range(72)]},
-    "starlink 72x22 @53, 1000 random-land": {
-        "orbits": [[53.0, 22, 5.0 * k] for k in range(72)],
-        "stations": "random-land",
-        "station_count": 1000,
-    },
+    "reference (5x20, population, greedy-backoff)": ({}, 24),
+    "reference, global-greedy": ({"scheduler": "global-greedy"}, 24),
+    "starlink 72x22 @53, population, greedy-backoff": ({"orbits": STARLINK}, 24),
+    "starlink 72x22 @53, 1000 random-land, global-greedy": (
+        {"orbits": STARLINK, "scheduler": "global-greedy", **LAND_1000}, 24),
+    "starlink 72x22 @53, 1000 random-land, greedy-backoff (1 h window, x24)": (
+        {"orbits": STARLINK, **LAND_1000}, 1),
 }
 
 CHILD = r"""
@@ -64,12 +67,12 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="reference case only")
     args = ap.parse_args()
     cases = dict(list(CASES.items())[:1]) if args.quick else CASES
-    print(f"| case | runs | median s | min s | max s | peak RSS MB | rate EPR/s |")
+    print("| case | runs | median s/day | min s/day | max s/day | peak RSS MB | rate EPR/s |")
     print("|---|---|---|---|---|---|---|")
-    for name, spec in cases.items():
-        repeat = args.repeat if "1000" not in name else max(3, args.repeat // 2)
-        res = run_case(spec, repeat)
-        t = res["times"]
+    for name, (spec, hours) in cases.items():
+        repeat = args.repeat if "1000" not in name else 3
+        res = run_case({**spec, "duration_s": hours * 3600.0}, repeat)
+        t = [x * 24 / hours for x in res["times"]]
         print(
             f"| {name} | {len(t)} | {statistics.median(t):.3f} | {min(t):.3f} | {max(t):.3f} "
             f"| {res['rss_mb']:.0f} | {res['rate']:.4g} |",

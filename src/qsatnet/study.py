@@ -24,9 +24,9 @@ from qsatnet.simulation import scenario_stations
 STATION_SETS = ("population", "random-land")
 ORBIT_COUNTS = (1, 2, 3, 5)
 QUICK_BUDGET = 60
-QUICK_BRUTE_FORCE_STEP_DEG = 5.0
-# The quick preset samples the day every 5 minutes (288 samples) to finish in minutes.
-QUICK_STEP_S = 300.0
+QUICK_BRUTE_FORCE_STEP_DEG = 10.0
+# The quick preset samples the day every 10 minutes (144 samples) to finish in minutes.
+QUICK_STEP_S = 600.0
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class StudyConfig:
 
     @classmethod
     def quick(cls, **changes) -> StudyConfig:
-        """The small preset: budget 60, one seed, a 5 deg brute-force sweep, 5-minute samples."""
+        """The small preset: budget 60, one seed, a 10 deg brute-force sweep, 10-minute samples."""
         base = {"budget": QUICK_BUDGET, "seeds": 1, "brute_force_step_deg": QUICK_BRUTE_FORCE_STEP_DEG,
                 "scenario_overrides": {"step_s": QUICK_STEP_S}}
         base.update({k: v for k, v in changes.items() if v is not None})

@@ -200,7 +200,11 @@ def optimize(
     if saved is not None:
         opt = pickle.loads(saved[1])
     else:
-        opt = make_optimizer(config.method, space.bounds, config.seed, **config.options)
+        options = dict(config.options)
+        if config.method.startswith("bo-"):
+            # BO must know the penalty so that infeasible points do not bend its GP.
+            options.setdefault("penalty", config.penalty)
+        opt = make_optimizer(config.method, space.bounds, config.seed, **options)
     evaluator = _Evaluator(store, name, scenario, stations, executor, config.penalty)
     best = max((r["rate"] for r in store.iterations(name) if r["rate"] is not None), default=None)
     while done < config.budget:

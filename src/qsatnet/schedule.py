@@ -899,62 +899,6 @@ def _gb_kernel(
             sta_free[sta_b[i]] = True
 
 
-@njit(cache=True)
-def _gb_chunks(
-    offsets,
-    sat,
-    sta_a,
-    sta_b,
-    rate,
-    n_sat,
-    n_sta,
-    samples,
-    ext_cnt,
-    ext_a,
-    ext_b,
-    chosen,
-    rounds,
-    status,
-    out_cnt,
-    out_a,
-    out_b,
-    out_w,
-    out_comp,
-    dp_max,
-    blossom_max,
-    n_chunks,
-):
-    """:func:`_gb_kernel` over ``n_chunks`` interleaved slices of ``samples``, one after another.
-
-    Samples are independent and every output is written at the sample's own indices.
-    """
-    for c in range(n_chunks):
-        part = samples[c::n_chunks].copy()
-        _gb_kernel(
-            offsets,
-            sat,
-            sta_a,
-            sta_b,
-            rate,
-            n_sat,
-            n_sta,
-            part,
-            ext_cnt,
-            ext_a,
-            ext_b,
-            chosen,
-            rounds,
-            status,
-            out_cnt,
-            out_a,
-            out_b,
-            out_w,
-            out_comp,
-            dp_max,
-            blossom_max,
-        )
-
-
 def _exact_int_weights(w):
     """Python ints proportional to the float weights ``(n,)``, exactly where the span allows.
 
@@ -1030,8 +974,7 @@ def _greedy_backoff(
     while samples.shape[0]:
         # One thread per process: numba's thread pool is neither fork- nor thread-safe, and
         # parallel runs use worker processes instead.
-        n_chunks = 1
-        _gb_chunks(
+        _gb_kernel(
             offsets,
             sat,
             sta_a,
@@ -1053,7 +996,6 @@ def _greedy_backoff(
             out_comp,
             dp_max,
             blossom_max,
-            n_chunks,
         )
         samples = samples[status[samples] == _SUSPENDED]
         fallback[samples] = True

@@ -70,7 +70,7 @@ def slant_range_km(elevation_rad, altitude_km: float, earth_radius_km: float = C
     return np.sqrt((r + altitude_km) ** 2 - (r * np.cos(elevation_rad)) ** 2) - r * np.sin(elevation_rad)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_rad, fill,
                   t_idx, s_idx, g_idx, p_out):
     # One pass over (t, s); stations are culled to the latitude band |lat_g - lat_s| <= band

@@ -137,7 +137,7 @@ def greedy_backoff_with_stats(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
 # greedy-backoff: compiled pass
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _slot(keys, key, shift):
     """Open-addressing slot of ``key`` (its own, or the empty one where it would go)."""
     mask = keys.shape[0] - 1
@@ -147,7 +147,7 @@ def _slot(keys, key, shift):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dp_matching(nv, verts, edges, ne, ua, ub, pw, lpos, wmat, emat, f, choice, matched):
     """Exact maximum-weight matching of one small component by DP over station subsets.
 
@@ -212,13 +212,13 @@ _NX, _STAMP, _QH, _QT = 0, 1, 2, 3
 _FREE, _OUTER, _INNER = -1, 0, 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _slack_of(G, I, a, b):
     """Reduced cost 2 * (dual sum - weight) of the edge stored for the pair of ids (a, b)."""
     return I[_LAB, G[0, a, b]] + I[_LAB, G[1, a, b]] - 2 * G[2, a, b]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _q_push(x, n, I, FL, Q, C, STK):
     """Queue every vertex inside blossom (or vertex) ``x``."""
     sp = 1
@@ -235,7 +235,7 @@ def _q_push(x, n, I, FL, Q, C, STK):
                 sp += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _set_st(x, b, n, I, FL, STK):
     """Make ``b`` the top-level blossom of everything inside ``x``."""
     sp = 1
@@ -250,14 +250,14 @@ def _set_st(x, b, n, I, FL, STK):
                 sp += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _update_slack(u, x, G, I):
     s0 = I[_SLACK, x]
     if s0 == 0 or _slack_of(G, I, u, x) < _slack_of(G, I, s0, x):
         I[_SLACK, x] = u
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _set_slack(x, n, G, I):
     I[_SLACK, x] = 0
     for u in range(1, n + 1):
@@ -265,7 +265,7 @@ def _set_slack(x, n, G, I):
             _update_slack(u, x, G, I)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _get_pr(b, xr, I, FL):
     """Position of sub-blossom ``xr`` in the cycle of ``b``, reorienting so it is even."""
     ln = I[_FLEN, b]
@@ -282,7 +282,7 @@ def _get_pr(b, xr, I, FL):
     return pr
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _set_match(u0, v0, n, G, I, FF, FL, STK2, TMP):
     """Match id ``u0`` along its stored edge to ``v0``, re-pairing inside blossoms."""
     sp = 1
@@ -311,7 +311,7 @@ def _set_match(u0, v0, n, G, I, FF, FL, STK2, TMP):
                 FL[u, i] = TMP[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _augment(u, v, n, G, I, FF, FL, STK2, TMP):
     while True:
         xnv = I[_ST, I[_MATE, u]]
@@ -323,7 +323,7 @@ def _augment(u, v, n, G, I, FF, FL, STK2, TMP):
         u, v = w, xnv
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _get_lca(u, v, I, C):
     C[_STAMP] += 1
     t = C[_STAMP]
@@ -339,7 +339,7 @@ def _get_lca(u, v, I, C):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _add_blossom(u, lca, v, n, G, I, FF, FL, Q, C, STK):
     b = n + 1
     while b <= C[_NX] and I[_ST, b] != 0:
@@ -397,7 +397,7 @@ def _add_blossom(u, lca, v, n, G, I, FF, FL, Q, C, STK):
     _set_slack(b, n, G, I)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _expand_blossom(b, n, G, I, FF, FL, Q, C, STK):
     ln = I[_FLEN, b]
     for k in range(ln):
@@ -422,7 +422,7 @@ def _expand_blossom(b, n, G, I, FF, FL, Q, C, STK):
     I[_ST, b] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _on_found_edge(eu, ev, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
     """Grow the forest along the tight edge (eu, ev); True if it augmented the matching."""
     u = I[_ST, eu]
@@ -445,7 +445,7 @@ def _on_found_edge(eu, ev, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
     """One primal-dual phase: True if the matching grew, False if it is optimal."""
     nx_ = C[_NX]
@@ -517,7 +517,7 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
                 _expand_blossom(b, n, G, I, FF, FL, Q, C, STK)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _blossom_mate(nv, wint):
     """Exact maximum-weight matching (not necessarily perfect) of a dense graph.
 
@@ -564,7 +564,7 @@ def _blossom_mate(nv, wint):
     return res
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched):
     """Exact maximum-weight matching of one mid-size component with :func:`_blossom_mate`.
 
@@ -593,7 +593,7 @@ def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched):
             matched[eid[i, mate[i]]] = True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _find(parent, v):
     while parent[v] != v:
         parent[v] = parent[parent[v]]
@@ -601,7 +601,7 @@ def _find(parent, v):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gb_kernel(
     offsets,
     sat,
@@ -972,8 +972,7 @@ def _greedy_backoff(
     out_comp = np.zeros(n_links, np.int64)
     samples = np.flatnonzero(np.diff(offsets) > 0)
     while samples.shape[0]:
-        # One thread per process: numba's thread pool is neither fork- nor thread-safe, and
-        # parallel runs use worker processes instead.
+        # Compiled without the GIL: the simulator schedules chunks of samples in threads.
         _gb_kernel(
             offsets,
             sat,
@@ -1056,7 +1055,7 @@ def greedy_backoff_reference(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
 # global-greedy
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gg_kernel(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, chosen):
     sat_free = np.ones(n_sat, np.bool_)
     sta_free = np.ones(n_sta, np.bool_)
@@ -1093,7 +1092,7 @@ def _global_greedy(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
 # exact
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _conflict_components(offsets, sat, sta_a, sta_b, n_sat, n_sta):
     """Per link, the label of its connected component in the sample's resource graph.
 

@@ -8,7 +8,9 @@ scheduled links. The metrics are computed from the scheduled links at the end.
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -16,6 +18,7 @@ import numba
 import numpy as np
 
 from qsatnet import link, source
+from qsatnet.errors import QsatnetError
 from qsatnet.geometry import (
     elevation_and_range,
     projection_threshold_km,
@@ -91,6 +94,34 @@ class SimulationResult:
         }
 
 
+def thread_count(threads: int | None = None) -> int:
+    """Threads :func:`simulate` uses: ``threads`` if given, else ``QSATNET_THREADS``, else
+    every core this process may run on.
+
+    Worker processes of a parallel run set ``QSATNET_THREADS=1``: there the cores are shared
+    by running one simulation per worker instead.
+
+    Raises:
+        QsatnetError: a count below 1, or a ``QSATNET_THREADS`` that is not a whole number.
+    """
+    if threads is None:
+        env = os.environ.get("QSATNET_THREADS", "").strip()
+        if env:
+            try:
+                threads = int(env)
+            except ValueError:
+                raise QsatnetError(
+                    f"QSATNET_THREADS={env!r} is not a whole number; set it to 1 or more"
+                ) from None
+        elif hasattr(os, "sched_getaffinity"):
+            threads = len(os.sched_getaffinity(0))
+        else:
+            threads = os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise QsatnetError(f"threads={threads!r} must be a whole number >= 1")
+    return threads
+
+
 @lru_cache(maxsize=8)
 def _cached_stations(spec: str, seed: int, count: int) -> Stations:
     return load_stations(spec, seed=seed, count=count)
@@ -127,7 +158,7 @@ def _pair_model(scenario: Scenario) -> _PairModel:
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _group_starts(t_idx, s_idx):
     n = t_idx.shape[0]
     starts = [0]
@@ -138,7 +169,7 @@ def _group_starts(t_idx, s_idx):
     return np.array(starts, np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
     # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
     n_groups = starts.shape[0] - 1
@@ -212,12 +243,17 @@ def candidate_links(scenario: Scenario, stations: Stations, t_s: np.ndarray, con
     )
 
 
-def simulate(scenario: Scenario, stations: Stations | None = None) -> SimulationResult:
+def simulate(
+    scenario: Scenario, stations: Stations | None = None, *, threads: int | None = None
+) -> SimulationResult:
     """Simulate one day of the scenario and schedule every sample.
 
     Args:
         scenario: the scenario.
         stations: the station set; by default the one the scenario names.
+        threads: threads that process chunks of samples at once; by default
+            :func:`thread_count` (``QSATNET_THREADS``, else every usable core). The result does
+            not depend on it.
 
     Returns:
         The frozen :class:`SimulationResult`.
@@ -228,11 +264,17 @@ def simulate(scenario: Scenario, stations: Stations | None = None) -> Simulation
     n_sat, n_sta = const.n_satellites, len(stations)
     t_all = time_grid_s(scenario.duration_s, scenario.step_s)
     n_t = t_all.shape[0]
-    chosen = []  # per batch: (t, sat, a, b, rate) of scheduled links
-    for lo in range(0, n_t, _SAMPLES_PER_CHUNK):
-        t_chunk = t_all[lo : lo + _SAMPLES_PER_CHUNK]
+    n_threads = thread_count(threads)
+    # A few chunks per thread balance the load; samples are independent, so the chunking
+    # changes nothing in the result.
+    per_chunk = max(1, min(_SAMPLES_PER_CHUNK, -(-n_t // (4 * n_threads))))
+
+    def run_chunk(lo: int) -> list:
+        """Scheduled links ``(t, sat, a, b, rate)`` of the samples ``lo:lo + per_chunk``."""
+        t_chunk = t_all[lo : lo + per_chunk]
         lt, ls, la, lb, lr = candidate_links(scenario, stations, t_chunk, const)
         offsets = np.searchsorted(lt, np.arange(t_chunk.shape[0] + 1)).astype(np.int64)
+        out = []
         # Schedule in batches of whole samples so that memory stays bounded.
         b0 = 0
         while b0 < t_chunk.shape[0]:
@@ -243,10 +285,18 @@ def simulate(scenario: Scenario, stations: Stations | None = None) -> Simulation
                 offsets[b0 : b1 + 1] - offsets[b0], ls[sl], la[sl], lb[sl], lr[sl],
                 n_sat, n_sta, scenario.scheduler,
             )
-            chosen.append(
-                (lt[sl][mask] + lo, ls[sl][mask], la[sl][mask], lb[sl][mask], lr[sl][mask])
-            )
+            out.append((lt[sl][mask] + lo, ls[sl][mask], la[sl][mask], lb[sl][mask], lr[sl][mask]))
             b0 = b1
+        return out
+
+    starts = range(0, n_t, per_chunk)
+    if n_threads == 1 or len(starts) == 1:
+        parts = [run_chunk(lo) for lo in starts]
+    else:
+        # The compiled kernels release the GIL; map keeps the chunks in time order.
+        with ThreadPoolExecutor(max_workers=min(n_threads, len(starts))) as pool:
+            parts = list(pool.map(run_chunk, starts))
+    chosen = [batch for part in parts for batch in part]
     t, s, a, b, r = (np.concatenate([c[i] for c in chosen]) for i in range(5))
     return _metrics(scenario, stations, const, t, s, a, b, r, n_t, start)
 

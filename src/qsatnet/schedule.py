@@ -215,7 +215,7 @@ _FREE, _OUTER, _INNER = -1, 0, 1
 @njit(cache=True, nogil=True)
 def _slack_of(G, I, a, b):
     """Reduced cost 2 * (dual sum - weight) of the edge stored for the pair of ids (a, b)."""
-    return I[_LAB, G[0, a, b]] + I[_LAB, G[1, a, b]] - 2 * G[2, a, b]
+    return I[_LAB, G[a, b, 0]] + I[_LAB, G[a, b, 1]] - 2 * G[a, b, 2]
 
 
 @njit(cache=True, nogil=True)
@@ -261,7 +261,7 @@ def _update_slack(u, x, G, I):
 def _set_slack(x, n, G, I):
     I[_SLACK, x] = 0
     for u in range(1, n + 1):
-        if G[2, u, x] > 0 and I[_ST, u] != x and I[_SIDE, I[_ST, u]] == _OUTER:
+        if G[u, x, 2] > 0 and I[_ST, u] != x and I[_SIDE, I[_ST, u]] == _OUTER:
             _update_slack(u, x, G, I)
 
 
@@ -292,9 +292,9 @@ def _set_match(u0, v0, n, G, I, FF, FL, STK2, TMP):
         sp -= 1
         u = STK2[sp, 0]
         v = STK2[sp, 1]
-        I[_MATE, u] = G[1, u, v]
+        I[_MATE, u] = G[u, v, 1]
         if u > n:
-            xr = FF[u, G[0, u, v]]
+            xr = FF[u, G[u, v, 0]]
             pr = _get_pr(u, xr, I, FL)
             for i in range(pr):
                 STK2[sp, 0] = FL[u, i]
@@ -377,20 +377,20 @@ def _add_blossom(u, lca, v, n, G, I, FF, FL, Q, C, STK):
     I[_FLEN, b] = ln
     _set_st(b, b, n, I, FL, STK)
     for x in range(1, nx_ + 1):
-        G[2, b, x] = 0
-        G[2, x, b] = 0
+        G[b, x, 2] = 0
+        G[x, b, 2] = 0
     for x in range(1, n + 1):
         FF[b, x] = 0
     for k in range(ln):
         xs = FL[b, k]
         for x in range(1, nx_ + 1):
             # keep, towards every other id, the tightest real edge out of the new blossom
-            if G[2, xs, x] > 0 and (
-                G[2, b, x] == 0 or _slack_of(G, I, xs, x) < _slack_of(G, I, b, x)
+            if G[xs, x, 2] > 0 and (
+                G[b, x, 2] == 0 or _slack_of(G, I, xs, x) < _slack_of(G, I, b, x)
             ):
                 for r in range(3):
-                    G[r, b, x] = G[r, xs, x]
-                    G[r, x, b] = G[r, x, xs]
+                    G[b, x, r] = G[xs, x, r]
+                    G[x, b, r] = G[x, xs, r]
         for x in range(1, n + 1):
             if FF[xs, x] != 0:
                 FF[b, x] = xs
@@ -402,12 +402,12 @@ def _expand_blossom(b, n, G, I, FF, FL, Q, C, STK):
     ln = I[_FLEN, b]
     for k in range(ln):
         _set_st(FL[b, k], FL[b, k], n, I, FL, STK)
-    xr = FF[b, G[0, b, I[_PA, b]]]
+    xr = FF[b, G[b, I[_PA, b], 0]]
     pr = _get_pr(b, xr, I, FL)
     for i in range(0, pr, 2):
         xs = FL[b, i]
         xns = FL[b, i + 1]
-        I[_PA, xs] = G[0, xns, xs]
+        I[_PA, xs] = G[xns, xs, 0]
         I[_SIDE, xs] = _INNER
         I[_SIDE, xns] = _OUTER
         I[_SLACK, xs] = 0
@@ -465,17 +465,30 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
         while C[_QH] < C[_QT]:
             u = Q[C[_QH]]
             C[_QH] += 1
-            if I[_SIDE, I[_ST, u]] == _INNER:
+            stu = I[_ST, u]
+            if I[_SIDE, stu] == _INNER:
                 continue
+            # Queued ids are vertices, and the stored edge between two vertices is the edge
+            # itself: its slack needs no lookup through G.
+            lab_u = I[_LAB, u]
             for v in range(1, n + 1):
-                if G[2, u, v] > 0 and I[_ST, u] != I[_ST, v]:
-                    if _slack_of(G, I, u, v) == 0:
-                        if _on_found_edge(
-                            G[0, u, v], G[1, u, v], n, G, I, FF, FL, Q, C, STK, STK2, TMP
-                        ):
-                            return True
-                    else:
-                        _update_slack(u, I[_ST, v], G, I)
+                w = G[u, v, 2]
+                if w == 0:
+                    continue
+                x = I[_ST, v]
+                if x == stu:
+                    continue
+                sl = lab_u + I[_LAB, v] - 2 * w
+                if sl == 0:
+                    if _on_found_edge(u, v, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
+                        return True
+                    stu = I[_ST, u]
+                elif x == v:
+                    s0 = I[_SLACK, v]
+                    if s0 == 0 or sl < _slack_of(G, I, s0, v):
+                        I[_SLACK, v] = u
+                else:
+                    _update_slack(u, x, G, I)
         nx_ = C[_NX]
         d = np.int64(1) << 62
         for b in range(n + 1, nx_ + 1):
@@ -509,7 +522,7 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
             s0 = I[_SLACK, x]
             tight = I[_ST, x] == x and s0 != 0 and I[_ST, s0] != x and _slack_of(G, I, s0, x) == 0
             if tight and _on_found_edge(
-                G[0, s0, x], G[1, s0, x], n, G, I, FF, FL, Q, C, STK, STK2, TMP
+                G[s0, x, 0], G[s0, x, 1], n, G, I, FF, FL, Q, C, STK, STK2, TMP
             ):
                 return True
         for b in range(n + 1, C[_NX] + 1):
@@ -533,13 +546,13 @@ def _blossom_mate(nv, wint):
     """
     n = nv
     m = 2 * n + 1  # ids: 0 = none, 1..n vertices, n+1..2n blossoms
-    G = np.zeros((3, m, m), np.int64)  # stored edge (u, v, w) between two ids
+    G = np.zeros((m, m, 3), np.int64)  # stored edge (u, v, w) between two ids
     wmax = 0
     for i in range(1, n + 1):
         for j in range(1, n + 1):
-            G[0, i, j] = i
-            G[1, i, j] = j
-            G[2, i, j] = wint[i - 1, j - 1]
+            G[i, j, 0] = i
+            G[i, j, 1] = j
+            G[i, j, 2] = wint[i - 1, j - 1]
             wmax = max(wmax, wint[i - 1, j - 1])
     I = np.zeros((8, m), np.int64)
     FF = np.zeros((m, n + 1), np.int64)

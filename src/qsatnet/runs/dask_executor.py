@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import queue
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -31,14 +32,21 @@ from qsatnet.errors import QsatnetError
 # Worker deaths one task may survive before Dask gives up on it. Dask's default is 3; one more,
 # because a long study on shared machines loses workers for reasons unrelated to the task.
 ALLOWED_FAILURES = 4
-# Environment of local worker processes: one thread each. The scheduler's compiled kernels are
-# parallel over samples and would otherwise start one thread per core in every worker, so N
-# workers would run N x cores threads on N cores. Rates do not depend on the thread count.
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# Environment of local worker processes: one thread each. The simulator otherwise starts one
+# thread per core in every worker, so N workers would run N x cores threads on N cores. Rates do
+# not depend on the thread count. Tasks also set QSATNET_THREADS themselves (see
+# :func:`run_single_threaded`), so workers started by hand get the same.
+WORKER_ENV = {"QSATNET_THREADS": "1", "OMP_NUM_THREADS": "1"}
 # How often, s, a wait for results checks that the client is still connected. The client
 # cancels pending futures itself when it sees the connection drop; this covers a scheduler
 # that closed its stream cleanly without any future being cancelled.
 _POLL_S = 0.5
+
+
+def run_single_threaded(fn: Callable, *args: Any) -> Any:
+    """``fn(*args)`` with the simulator limited to one thread: a worker is one core's share."""
+    os.environ["QSATNET_THREADS"] = "1"
+    return fn(*args)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -123,7 +131,7 @@ class DaskExecutor:
             for i, item in enumerate(items):
                 key = f"{name}-{call}-{i}"
                 try:
-                    f = self.client.submit(fn, *item, key=key, pure=False)
+                    f = self.client.submit(run_single_threaded, fn, *item, key=key, pure=False)
                 except (CommClosedError, OSError) as exc:
                     raise self._lost(_one_line(exc)) from None
                 futures[f.key] = (i, f)

@@ -8,10 +8,16 @@ keeps results independent of completion order.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator
 
 from qsatnet.errors import QsatnetError
+
+
+def _single_threaded_worker() -> None:
+    # Each worker is one core's share: the simulator's own threads would oversubscribe.
+    os.environ["QSATNET_THREADS"] = "1"
 
 
 class SerialExecutor:
@@ -36,7 +42,9 @@ class ProcessExecutor:
         self.workers = workers
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_single_threaded_worker
+        )
 
     def map_unordered(self, fn: Callable, items: Iterable[Any]) -> Iterator[tuple[int, Any]]:
         futures = {self._pool.submit(fn, *item): i for i, item in enumerate(items)}

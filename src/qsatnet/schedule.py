@@ -446,8 +446,11 @@ def _on_found_edge(eu, ev, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
 
 
 @njit(cache=True, nogil=True)
-def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
-    """One primal-dual phase: True if the matching grew, False if it is optimal."""
+def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
+    """One primal-dual phase: True if the matching grew, False if it is optimal.
+
+    ``ADJ[ADJ0[u]:ADJ0[u + 1]]`` are the neighbours of vertex ``u`` (ids 1..n).
+    """
     nx_ = C[_NX]
     for x in range(1, nx_ + 1):
         I[_SIDE, x] = _FREE
@@ -471,10 +474,9 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
             # Queued ids are vertices, and the stored edge between two vertices is the edge
             # itself: its slack needs no lookup through G.
             lab_u = I[_LAB, u]
-            for v in range(1, n + 1):
+            for k in range(ADJ0[u], ADJ0[u + 1]):
+                v = ADJ[k]
                 w = G[u, v, 2]
-                if w == 0:
-                    continue
                 x = I[_ST, v]
                 if x == stu:
                     continue
@@ -567,8 +569,21 @@ def _blossom_mate(nv, wint):
         I[_LAB, u] = wmax
         FF[u, u] = u
     C[_NX] = n
+    ADJ0 = np.zeros(n + 2, np.int64)
+    for i in range(1, n + 1):
+        ADJ0[i + 1] = ADJ0[i]
+        for j in range(1, n + 1):
+            if wint[i - 1, j - 1] > 0:
+                ADJ0[i + 1] += 1
+    ADJ = np.empty(max(1, ADJ0[n + 1]), np.int64)
+    k = 0
+    for i in range(1, n + 1):
+        for j in range(1, n + 1):
+            if wint[i - 1, j - 1] > 0:
+                ADJ[k] = j
+                k += 1
     # Phases are sequential: each augmentation changes the duals the next phase starts from.
-    while _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP):
+    while _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
         pass
     res = np.full(n, -1, np.int64)
     for u in range(1, n + 1):

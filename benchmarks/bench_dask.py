@@ -8,10 +8,15 @@
     (median over ``--study-repeat`` rounds) and speed-up over serial. Every executor is warmed up
     first (worker start, JIT caches), as the driver's executor is before a long run.
 
+(c) The quick study (``qsatnet study --quick``) end to end in a fresh interpreter and a fresh
+    output directory: serial, ``--dask local:2`` and ``--workers 2``; wall time and speed-up
+    over serial. Only with ``--study``.
+
 Also prints the pickled size of one task's arguments: scenario and stations travel with every
 task, and this shows whether scattering them once would be worth it.
 
 Usage: python benchmarks/bench_dask.py [--items 200] [--repeat 5] [--evals 200] [--study-repeat 1]
+       [--study]
 """
 
 from __future__ import annotations
@@ -20,7 +25,11 @@ import argparse
 import operator
 import pickle
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -47,6 +56,19 @@ def designs(n: int, seed: int = 0) -> list[Design]:
     return [Design(tuple(map(float, row)), (20,) * 5, True) for row in inc]
 
 
+def quick_study(extra: list[str]) -> float:
+    """Wall time, s, of ``qsatnet study --quick`` with ``extra`` flags in a fresh directory."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "study"
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "qsatnet", "study", "--quick", "--out", str(out),
+                        *extra], check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        if not (out / "index.html").exists():
+            raise SystemExit(f"study {extra} wrote no report")
+    return wall
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--items", type=int, default=200)
@@ -54,6 +76,7 @@ def main() -> None:
     ap.add_argument("--evals", type=int, default=200)
     ap.add_argument("--study-repeat", type=int, default=1)
     ap.add_argument("--dask", default="local:2", help="local:N or a scheduler address")
+    ap.add_argument("--study", action="store_true", help="also time the quick study (c)")
     args = ap.parse_args()
 
     scenario = Scenario()
@@ -94,6 +117,15 @@ def main() -> None:
     finally:
         dask.close()
         procs.close()
+    if args.study:
+        print("\n| (c) qsatnet study --quick | wall s | speed-up |")
+        print("|---|---|---|")
+        base = None
+        for name, extra in (("serial", []), (f"--dask {args.dask}", ["--dask", args.dask]),
+                            ("--workers 2", ["--workers", "2"])):
+            t = quick_study(extra)
+            base = base or t
+            print(f"| {name} | {t:.1f} | {base / t:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

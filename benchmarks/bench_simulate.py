@@ -1,6 +1,7 @@
 """Simulator benchmark: wall time per simulated day and peak memory.
 
-Each case runs in its own process (so its peak RSS is its own): one warm-up call (JIT caches,
+Each case runs in its own process (so its peak RSS is its own), with the simulator's default of
+one thread per core unless the case says otherwise: one warm-up call (JIT caches,
 station loading), then ``--repeat`` timed calls. Prints a table: median, min, max and peak RSS.
 Then compares the exact scheduler with the two heuristics over a 2-hour window of the
 reference scenario.
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -21,6 +23,7 @@ LAND_1000 = {"stations": "random-land", "station_count": 1000}
 # name -> (scenario fields, hours simulated); times are scaled to one simulated day.
 CASES = {
     "reference (5x20, population, greedy-backoff)": ({}, 24),
+    "reference, one thread (QSATNET_THREADS=1)": ({"_threads": 1}, 24),
     "reference, global-greedy": ({"scheduler": "global-greedy"}, 24),
     "starlink 72x22 @53, population, greedy-backoff": ({"orbits": STARLINK}, 24),
     "starlink 72x22 @53, 1000 random-land, global-greedy": (
@@ -44,9 +47,13 @@ print(json.dumps({"times": times, "rss_mb": rss, "rate": r.rate_epr_per_s}))
 
 
 def run_case(spec: dict, repeat: int) -> dict:
+    spec = dict(spec)
+    env = dict(os.environ)
+    if "_threads" in spec:
+        env["QSATNET_THREADS"] = str(spec.pop("_threads"))
     out = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps(spec), str(repeat)],
-        capture_output=True, text=True, check=True,
+        capture_output=True, text=True, check=True, env=env,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -64,14 +71,13 @@ def scheduler_gap(hours: float) -> list[tuple[str, float, float]]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--quick", action="store_true", help="reference case only")
+    ap.add_argument("--quick", action="store_true", help="reference cases only")
     args = ap.parse_args()
-    cases = dict(list(CASES.items())[:1]) if args.quick else CASES
+    cases = dict(list(CASES.items())[:2]) if args.quick else CASES
     print("| case | runs | median s/day | min s/day | max s/day | peak RSS MB | rate EPR/s |")
     print("|---|---|---|---|---|---|---|")
     for name, (spec, hours) in cases.items():
-        repeat = args.repeat if "1000" not in name else 3
-        res = run_case({**spec, "duration_s": hours * 3600.0}, repeat)
+        res = run_case({**spec, "duration_s": hours * 3600.0}, args.repeat)
         t = [x * 24 / hours for x in res["times"]]
         print(
             f"| {name} | {len(t)} | {statistics.median(t):.3f} | {min(t):.3f} | {max(t):.3f} "

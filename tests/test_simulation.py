@@ -45,3 +45,24 @@ def test_bad_thread_environment_is_named(monkeypatch, env):
 def test_bad_thread_argument():
     with pytest.raises(QsatnetError, match="threads=0"):
         simulate(SHORT, threads=0)
+
+
+def test_link_budget_shrinks_chunks_without_changing_the_result(monkeypatch):
+    from qsatnet import simulation
+
+    whole = simulate(SHORT, threads=2)
+    calls = []
+    real = simulation.candidate_links
+
+    def counting(scenario, stations, t_s, constellation=None):
+        calls.append(t_s.shape[0])
+        return real(scenario, stations, t_s, constellation)
+
+    # a budget below one sample's links: every chunk is a single sample
+    monkeypatch.setattr(simulation, "_MAX_LINKS_PER_CHUNK", 10)
+    monkeypatch.setattr(simulation, "candidate_links", counting)
+    small = simulate(SHORT, threads=2)
+    assert calls[0] == simulation._PROBE_SAMPLES  # the probe
+    assert set(calls[1:]) == {1} and len(calls) == 1 + small.samples
+    assert small.rate_epr_per_s == whole.rate_epr_per_s
+    assert small.handovers == whole.handovers

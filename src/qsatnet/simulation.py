@@ -34,6 +34,11 @@ from qsatnet.stations import Stations, load_stations
 _MAX_LINKS_PER_BATCH = 4_000_000
 # Samples whose geometry is computed together (the position array is (chunk, n_sat, 3)).
 _SAMPLES_PER_CHUNK = 360
+# Candidate links one chunk may hold (~100 bytes each with the scheduler's work arrays); each
+# thread holds one chunk at a time.
+_MAX_LINKS_PER_CHUNK = 2_000_000
+# Samples probed for their link count before the chunk size is chosen.
+_PROBE_SAMPLES = 8
 
 
 @dataclass(frozen=True)
@@ -268,6 +273,12 @@ def simulate(
     # A few chunks per thread balance the load; samples are independent, so the chunking
     # changes nothing in the result.
     per_chunk = max(1, min(_SAMPLES_PER_CHUNK, -(-n_t // (4 * n_threads))))
+    # Large constellations over many stations have ~10^5-10^6 links per sample: size the chunks
+    # from the busiest of a few probed samples (with a margin of two) so that memory stays bounded.
+    probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
+    probe_t = candidate_links(scenario, stations, t_all[probe], const)[0]
+    busiest = int(np.bincount(probe_t, minlength=probe.size).max()) if probe_t.size else 0
+    per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
 
     def run_chunk(lo: int) -> list:
         """Scheduled links ``(t, sat, a, b, rate)`` of the samples ``lo:lo + per_chunk``."""

@@ -25,8 +25,6 @@ STATION_SETS = ("population", "random-land")
 ORBIT_COUNTS = (1, 2, 3, 5)
 QUICK_BUDGET = 60
 QUICK_BRUTE_FORCE_STEP_DEG = 10.0
-# The quick preset samples the day every 10 minutes (144 samples) to finish in minutes.
-QUICK_STEP_S = 600.0
 
 
 @dataclass(frozen=True)
@@ -41,8 +39,8 @@ class StudyConfig:
         budget: iterations per optimiser cell.
         brute_force_step_deg: inclination step of the D = 1 brute-force baseline.
         batch_size: points per optimiser step (the number of workers).
-        scenario_overrides: scenario fields every cell changes (the quick preset samples the
-            day every QUICK_STEP_S seconds instead of 30).
+        scenario_overrides: scenario fields every cell changes (none by default: every cell,
+            quick preset included, simulates the scenario as given).
     """
 
     stations: tuple[str, ...] = STATION_SETS
@@ -70,9 +68,8 @@ class StudyConfig:
 
     @classmethod
     def quick(cls, **changes) -> StudyConfig:
-        """The small preset: budget 60, one seed, a 10 deg brute-force sweep, 10-minute samples."""
-        base = {"budget": QUICK_BUDGET, "seeds": 1, "brute_force_step_deg": QUICK_BRUTE_FORCE_STEP_DEG,
-                "scenario_overrides": {"step_s": QUICK_STEP_S}}
+        """The small preset: budget 60, one seed, a 10 deg brute-force sweep, the full 30 s grid."""
+        base = {"budget": QUICK_BUDGET, "seeds": 1, "brute_force_step_deg": QUICK_BRUTE_FORCE_STEP_DEG}
         base.update({k: v for k, v in changes.items() if v is not None})
         return cls(**base)
 

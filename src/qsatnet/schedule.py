@@ -570,18 +570,13 @@ def _blossom_mate(nv, wint):
         FF[u, u] = u
     C[_NX] = n
     ADJ0 = np.zeros(n + 2, np.int64)
+    ADJ = np.empty(n * n, np.int64)
     for i in range(1, n + 1):
         ADJ0[i + 1] = ADJ0[i]
         for j in range(1, n + 1):
             if wint[i - 1, j - 1] > 0:
+                ADJ[ADJ0[i + 1]] = j
                 ADJ0[i + 1] += 1
-    ADJ = np.empty(max(1, ADJ0[n + 1]), np.int64)
-    k = 0
-    for i in range(1, n + 1):
-        for j in range(1, n + 1):
-            if wint[i - 1, j - 1] > 0:
-                ADJ[k] = j
-                k += 1
     # Phases are sequential: each augmentation changes the duals the next phase starts from.
     while _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
         pass

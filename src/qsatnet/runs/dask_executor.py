@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import queue
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -28,6 +27,7 @@ from concurrent.futures import CancelledError
 from typing import Any, Self
 
 from qsatnet.errors import QsatnetError
+from qsatnet.runs.executors import single_threaded_worker
 
 # Worker deaths one task may survive before Dask gives up on it. Dask's default is 3; one more,
 # because a long study on shared machines loses workers for reasons unrelated to the task.
@@ -44,8 +44,9 @@ _POLL_S = 0.5
 
 
 def run_single_threaded(fn: Callable, *args: Any) -> Any:
-    """``fn(*args)`` with the simulator limited to one thread: a worker is one core's share."""
-    os.environ["QSATNET_THREADS"] = "1"
+    """``fn(*args)`` in a worker limited to one simulator thread (see
+    :func:`qsatnet.runs.executors.single_threaded_worker`)."""
+    single_threaded_worker()
     return fn(*args)
 
 

@@ -15,8 +15,9 @@ from typing import Any, Callable, Iterable, Iterator
 from qsatnet.errors import QsatnetError
 
 
-def _single_threaded_worker() -> None:
-    # Each worker is one core's share: the simulator's own threads would oversubscribe.
+def single_threaded_worker() -> None:
+    """Limit this worker process's simulations to one thread: a worker is one core's share, and
+    the simulator's own threads would oversubscribe the cores."""
     os.environ["QSATNET_THREADS"] = "1"
 
 
@@ -43,7 +44,7 @@ class ProcessExecutor:
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         self._pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_single_threaded_worker
+            max_workers=workers, mp_context=ctx, initializer=single_threaded_worker
         )
 
     def map_unordered(self, fn: Callable, items: Iterable[Any]) -> Iterator[tuple[int, Any]]:

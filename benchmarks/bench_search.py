@@ -39,7 +39,7 @@ def qsatnet(args: list[str], env: dict | None = None) -> tuple[dict, float]:
     t0 = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-m", "qsatnet", *args, "--json"],
-        capture_output=True, text=True, env={**os.environ, **(env or {})},
+        capture_output=True, text=True, env={**os.environ, **(env or {})}, check=False,
     )
     wall = time.perf_counter() - t0
     if out.returncode != 0:

@@ -77,7 +77,6 @@ def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_r
     # (a necessary condition for visibility), found by bisection in the sorted latitudes.
     # With fill=False it only counts; with fill=True it writes each (t, s) group sorted by g.
     n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
-    n_g = lat_sorted.shape[0]
     k = 0
     for t in range(n_t):
         for s in range(n_s):

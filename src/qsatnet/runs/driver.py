@@ -18,7 +18,6 @@ from typing import Callable
 
 import numpy as np
 
-from qsatnet import __version__
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore

@@ -30,7 +30,8 @@ from qsatnet.scenario import Scenario
 from qsatnet.schedule import schedule
 from qsatnet.stations import Stations, load_stations
 
-# Upper bound on candidate links held in memory at once (~20 bytes each).
+# Upper bound on the candidate links of one scheduler call: a backstop for a chunk busier than
+# its probed samples said (chunks are sized by _MAX_LINKS_PER_CHUNK below).
 _MAX_LINKS_PER_BATCH = 4_000_000
 # Samples whose geometry is computed together (the position array is (chunk, n_sat, 3)).
 _SAMPLES_PER_CHUNK = 360

@@ -171,6 +171,42 @@ def test_blossom_matcher_equals_networkx(seed):
         assert sum(w[i, j] for i, j in matched) == best
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_blossom_matcher_equals_networkx_on_larger_graphs(seed):
+    """Up to 60 vertices, sparse to dense, few distinct weights (many ties) or many."""
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(40):
+        n = int(rng.integers(10, 61))
+        top = int(rng.choice([3, 1000, 10**12]))
+        w = np.triu(rng.integers(1, top + 1, (n, n)) * (rng.random((n, n)) < rng.random()), 1)
+        w = (w + w.T) * 2
+        mate = sched._blossom_mate(n, w.astype(np.int64))
+        matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
+        assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
+        g = nx.Graph()
+        g.add_weighted_edges_from((i, j, int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w))))
+        best = sum(g[u][v]["weight"] for u, v in nx.max_weight_matching(g))
+        assert sum(int(w[i, j]) for i, j in matched) == best
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fractional_start_is_an_optimal_fractional_matching(seed):
+    """Feasible even duals, tight on the assignment, and equal to its value (LP duality)."""
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(60):
+        n = int(rng.integers(1, 40))
+        w = np.triu(rng.integers(1, 50, (n, n)) * (rng.random((n, n)) < 0.4), 1) * 2
+        w = (w + w.T).astype(np.int64)
+        sigma, lab = sched._fractional_start(n, w)
+        assert sorted(sigma.tolist()) == list(range(n))
+        assert (lab >= 0).all() and (lab % 2 == 0).all()
+        assert (lab[:, None] + lab[None, :] >= 2 * w)[w > 0].all()
+        for u in range(n):
+            v = int(sigma[u])
+            assert (v == u and lab[u] == 0) or (w[u, v] > 0 and lab[u] + lab[v] == 2 * w[u, v])
+        assert lab.sum() == sum(int(w[u, sigma[u]]) for u in range(n))
+
+
 def test_global_greedy_follows_rate_then_index_order():
     # sat 0 offers (0,1) at 5; sat 1 offers (0,1) and (1,2) at 5 and (2,3) at 4
     offsets = np.array([0, 4])

@@ -324,6 +324,32 @@ def _augment(u, v, n, G, I, FF, FL, STK2, TMP):
 
 
 @njit(cache=True, nogil=True)
+def _expose(x, tv, n, G, I, FF, FL, STK2, TMP):
+    """Leave vertex ``tv`` exposed: make it the base of its top-level id ``x`` and flip the path
+    from ``x`` to the root of its tree, whose root gets matched."""
+    xnv = I[_ST, I[_MATE, x]]
+    b = x
+    while True:
+        I[_MATE, b] = 0
+        if b <= n:
+            break
+        xr = FF[b, tv]
+        pr = _get_pr(b, xr, I, FL)
+        for i in range(pr):
+            _set_match(FL[b, i], FL[b, i ^ 1], n, G, I, FF, FL, STK2, TMP)
+        ln = I[_FLEN, b]
+        for i in range(ln):
+            TMP[i] = FL[b, (i + pr) % ln]
+        for i in range(ln):
+            FL[b, i] = TMP[i]
+        b = xr
+    if xnv != 0:
+        w = I[_ST, I[_PA, xnv]]
+        _set_match(xnv, w, n, G, I, FF, FL, STK2, TMP)
+        _augment(w, xnv, n, G, I, FF, FL, STK2, TMP)
+
+
+@njit(cache=True, nogil=True)
 def _get_lca(u, v, I, C):
     C[_STAMP] += 1
     t = C[_STAMP]
@@ -428,6 +454,11 @@ def _on_found_edge(eu, ev, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
     u = I[_ST, eu]
     v = I[_ST, ev]
     if I[_SIDE, v] == _FREE:
+        if I[_MATE, v] == 0:
+            # an exposed id whose base has dual zero: the path to it pays
+            _augment(u, v, n, G, I, FF, FL, STK2, TMP)
+            _augment(v, u, n, G, I, FF, FL, STK2, TMP)
+            return True
         I[_PA, v] = eu
         I[_SIDE, v] = _INNER
         nu = I[_ST, I[_MATE, v]]
@@ -459,6 +490,11 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
     C[_QT] = 0
     for x in range(1, nx_ + 1):
         if I[_ST, x] == x and I[_MATE, x] == 0:
+            bv = x
+            while bv > n:
+                bv = FL[bv, 0]
+            if I[_LAB, bv] == 0:
+                continue
             I[_PA, x] = 0
             I[_SIDE, x] = _OUTER
             _q_push(x, n, I, FL, Q, C, STK)
@@ -503,12 +539,14 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
                     d = min(d, _slack_of(G, I, s0, x))
                 elif I[_SIDE, x] == _OUTER:
                     d = min(d, _slack_of(G, I, s0, x) // 2)
+        zero = 0
+        for u in range(1, n + 1):
+            if I[_SIDE, I[_ST, u]] == _OUTER and I[_LAB, u] <= d:
+                d = I[_LAB, u]
+                zero = u
         for u in range(1, n + 1):
             su = I[_SIDE, I[_ST, u]]
             if su == _OUTER:
-                if I[_LAB, u] <= d:
-                    # the free vertices' duals reach zero first: no augmenting path pays
-                    return False
                 I[_LAB, u] -= d
             elif su == _INNER:
                 I[_LAB, u] += d
@@ -518,6 +556,11 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
                     I[_LAB, b] += 2 * d
                 elif I[_SIDE, b] == _INNER:
                     I[_LAB, b] -= 2 * d
+        if zero:
+            # An outer vertex's dual reached zero before any other event: it may stay exposed,
+            # so the alternating path from it to its root flips and the root gets matched.
+            _expose(I[_ST, zero], zero, n, G, I, FF, FL, STK2, TMP)
+            return True
         C[_QH] = 0
         C[_QT] = 0
         for x in range(1, nx_ + 1):
@@ -533,10 +576,101 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
 
 
 @njit(cache=True, nogil=True)
+def _fractional_start(n, wint):
+    """Optimal fractional matching of a dense graph, as a start for the blossom method.
+
+    The maximum-weight assignment on the bipartite double cover (every vertex once as a row and
+    once as a column; the diagonal, weight 0, leaves a vertex unmatched) is solved by the
+    shortest-augmenting-path Hungarian method. Averaging each vertex's row and column potentials
+    gives duals that are feasible for the matching problem and tight on every edge of the
+    assignment, whose cycles are then matched alternately.
+
+    Args:
+        n: number of vertices.
+        wint: ``(n, n)`` int64 symmetric even weights, 0 where there is no edge.
+
+    Returns:
+        ``(sigma, lab)``: ``(n,)`` int64 assigned column of every row, and ``(n,)`` int64 duals
+        on the blossom matcher's scale (``lab[u] + lab[v] >= 2 * wint[u, v]``), all even.
+    """
+    inf = np.int64(1) << 62
+    # rows 1..n, columns 1..n; minimise cost -2 * wint (multiples of 4, so potentials are too)
+    pu = np.zeros(n + 1, np.int64)
+    pv = np.zeros(n + 1, np.int64)
+    row_of = np.zeros(n + 1, np.int64)
+    way = np.zeros(n + 1, np.int64)
+    minv = np.empty(n + 1, np.int64)
+    used = np.empty(n + 1, np.bool_)
+    # Row reduction: each row's potential is its cheapest entry, and a row takes that column
+    # at once where the column is still free; only the rows left over need a search.
+    col_of = np.zeros(n + 1, np.int64)
+    for i in range(1, n + 1):
+        best = 0
+        jb = i
+        for j in range(1, n + 1):
+            if j != i and -2 * wint[i - 1, j - 1] < best:
+                best = -2 * wint[i - 1, j - 1]
+                jb = j
+        pu[i] = best
+        if row_of[jb] == 0:
+            row_of[jb] = i
+            col_of[i] = jb
+    for i in range(1, n + 1):
+        if col_of[i] != 0:
+            continue
+        row_of[0] = i
+        j0 = 0
+        for j in range(n + 1):
+            minv[j] = inf
+            used[j] = False
+        while True:
+            used[j0] = True
+            i0 = row_of[j0]
+            delta = inf
+            j1 = 0
+            for j in range(1, n + 1):
+                if used[j]:
+                    continue
+                if j == i0 or wint[i0 - 1, j - 1] > 0:
+                    cur = -2 * wint[i0 - 1, j - 1] - pu[i0] - pv[j]
+                    if cur < minv[j]:
+                        minv[j] = cur
+                        way[j] = j0
+                if minv[j] < delta:
+                    delta = minv[j]
+                    j1 = j
+            for j in range(n + 1):
+                if used[j]:
+                    pu[row_of[j]] += delta
+                    pv[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+            if row_of[j0] == 0:
+                break
+        while j0:
+            j1 = way[j0]
+            row_of[j0] = row_of[j1]
+            j0 = j1
+    sigma = np.empty(n, np.int64)
+    lab = np.empty(n, np.int64)
+    for j in range(1, n + 1):
+        sigma[row_of[j] - 1] = j - 1
+    for u in range(1, n + 1):
+        lab[u - 1] = -(pu[u] + pv[u]) // 2
+    return sigma, lab
+
+
+@njit(cache=True, nogil=True)
 def _blossom_mate(nv, wint):
     """Exact maximum-weight matching (not necessarily perfect) of a dense graph.
 
-    Edmonds' primal-dual blossom method in integer arithmetic, O(nv^3).
+    Edmonds' primal-dual blossom method in integer arithmetic, O(nv^3), started from an optimal
+    fractional matching (:func:`_fractional_start`): the duals are already optimal for the
+    relaxation and only one vertex per odd cycle of it starts exposed. Since exposed vertices then
+    start with different duals, a phase also ends when the dual of any outer vertex reaches zero:
+    that vertex is left exposed and the path from it to its tree's root flips, so every phase
+    leaves one exposed vertex of positive dual fewer, and none is left at the optimum.
 
     Args:
         nv: number of vertices.
@@ -549,13 +683,11 @@ def _blossom_mate(nv, wint):
     n = nv
     m = 2 * n + 1  # ids: 0 = none, 1..n vertices, n+1..2n blossoms
     G = np.zeros((m, m, 3), np.int64)  # stored edge (u, v, w) between two ids
-    wmax = 0
     for i in range(1, n + 1):
         for j in range(1, n + 1):
             G[i, j, 0] = i
             G[i, j, 1] = j
             G[i, j, 2] = wint[i - 1, j - 1]
-            wmax = max(wmax, wint[i - 1, j - 1])
     I = np.zeros((8, m), np.int64)
     FF = np.zeros((m, n + 1), np.int64)
     FL = np.zeros((m, n + 2), np.int64)
@@ -566,8 +698,39 @@ def _blossom_mate(nv, wint):
     TMP = np.zeros(n + 2, np.int64)
     for u in range(1, n + 1):
         I[_ST, u] = u
-        I[_LAB, u] = wmax
         FF[u, u] = u
+        top = 0
+        for v in range(n):
+            top = max(top, wint[u - 1, v])
+        I[_LAB, u] = top
+    # Jump start from the optimum of the fractional relaxation (see _fractional_start).
+    sigma, lab = _fractional_start(n, wint)
+    for u in range(1, n + 1):
+        I[_LAB, u] = lab[u - 1]
+    seen = np.zeros(n, np.bool_)
+    for u0 in range(n):
+        if seen[u0]:
+            continue
+        # walk the cycle of sigma through u0; match every other edge of it, leaving the first
+        # vertex of an odd cycle exposed
+        k = 0
+        u = u0
+        while not seen[u]:
+            seen[u] = True
+            TMP[k] = u
+            k += 1
+            u = sigma[u]
+        r = 0
+        if k % 2:
+            # leave the vertex of least dual exposed: it is the nearest to dual zero
+            for i in range(1, k):
+                if lab[TMP[i]] < lab[TMP[r]]:
+                    r = i
+        off = r + 1 if k % 2 else 0
+        for i in range(0, k - 1, 2):
+            a, b = TMP[(off + i) % k], TMP[(off + i + 1) % k]
+            I[_MATE, a + 1] = b + 1
+            I[_MATE, b + 1] = a + 1
     C[_NX] = n
     ADJ0 = np.zeros(n + 2, np.int64)
     ADJ = np.empty(n * n, np.int64)

@@ -581,7 +581,7 @@ def _fractional_start(n, wint):
 
     The maximum-weight assignment on the bipartite double cover (every vertex once as a row and
     once as a column; the diagonal, weight 0, leaves a vertex unmatched) is solved by the
-    shortest-augmenting-path Hungarian method. Averaging each vertex's row and column potentials
+    shortest-augmenting-path Hungarian method, started from greedy matching duals. Averaging each vertex's row and column potentials
     gives duals that are feasible for the matching problem and tight on every edge of the
     assignment, whose cycles are then matched alternately.
 
@@ -601,20 +601,48 @@ def _fractional_start(n, wint):
     way = np.zeros(n + 1, np.int64)
     minv = np.empty(n + 1, np.int64)
     used = np.empty(n + 1, np.bool_)
-    # Row reduction: each row's potential is its cheapest entry, and a row takes that column
-    # at once where the column is still free; only the rows left over need a search.
+    # Symmetric start: greedy matching duals (each vertex's dual lowered in turn as far as its
+    # edges allow, kept at multiples of 4) as both row and column potentials, and the tight
+    # edges of a greedy matching assigned both ways; vertices whose dual is zero take their
+    # diagonal. Only the rows left over need a search.
     col_of = np.zeros(n + 1, np.int64)
+    lab0 = np.zeros(n + 1, np.int64)
     for i in range(1, n + 1):
-        best = 0
-        jb = i
+        top = 0
+        for j in range(n):
+            top = max(top, wint[i - 1, j])
+        lab0[i] = top + (top % 4)
+    for i in range(1, n + 1):
+        need = 0
         for j in range(1, n + 1):
-            if j != i and -2 * wint[i - 1, j - 1] < best:
-                best = -2 * wint[i - 1, j - 1]
-                jb = j
-        pu[i] = best
-        if row_of[jb] == 0:
-            row_of[jb] = i
-            col_of[i] = jb
+            if wint[i - 1, j - 1] > 0:
+                need = max(need, 2 * wint[i - 1, j - 1] - lab0[j])
+        lab0[i] = need
+    for i in range(1, n + 1):
+        pu[i] = -lab0[i]
+        pv[i] = -lab0[i]
+    for i in range(1, n + 1):
+        if col_of[i] != 0:
+            continue
+        if lab0[i] == 0:
+            col_of[i] = i
+            row_of[i] = i
+            continue
+        best = 0
+        for j in range(1, n + 1):
+            wv = wint[i - 1, j - 1]
+            if (
+                wv > 0
+                and col_of[j] == 0
+                and lab0[i] + lab0[j] == 2 * wv
+                and (best == 0 or wv > wint[i - 1, best - 1])
+            ):
+                best = j
+        if best:
+            col_of[i] = best
+            row_of[best] = i
+            col_of[best] = i
+            row_of[i] = best
     for i in range(1, n + 1):
         if col_of[i] != 0:
             continue

@@ -71,12 +71,16 @@ def slant_range_km(elevation_rad, altitude_km: float, earth_radius_km: float = C
 
 
 @numba.njit(cache=True, nogil=True)
-def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_rad, fill,
-                  t_idx, s_idx, g_idx, p_out):
+def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_rad, capacity):
     # One pass over (t, s); stations are culled to the latitude band |lat_g - lat_s| <= band
-    # (a necessary condition for visibility), found by bisection in the sorted latitudes.
-    # With fill=False it only counts; with fill=True it writes each (t, s) group sorted by g.
+    # (a necessary condition for visibility), found by bisection in the sorted latitudes. Each
+    # (t, s) group is written sorted by station index; the output grows by doubling.
     n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
+    capacity = max(capacity, 16)
+    t_idx = np.empty(capacity, np.int32)
+    s_idx = np.empty(capacity, np.int32)
+    g_idx = np.empty(capacity, np.int32)
+    p_out = np.empty(capacity, np.float64)
     k = 0
     for t in range(n_t):
         for s in range(n_s):
@@ -84,24 +88,36 @@ def _visible_pass(sat_ecef_km, sta_unit, p_min_km, lat_order, lat_sorted, band_r
             lat = np.arcsin(min(1.0, max(-1.0, z / np.sqrt(x * x + y * y + z * z))))
             lo = np.searchsorted(lat_sorted, lat - band_rad)
             hi = np.searchsorted(lat_sorted, lat + band_rad, side="right")
+            if k + (hi - lo) > capacity:
+                capacity = 2 * capacity + (hi - lo)
+                t_idx = _grown(t_idx, capacity, k)
+                s_idx = _grown(s_idx, capacity, k)
+                g_idx = _grown(g_idx, capacity, k)
+                p_out = _grown(p_out, capacity, k)
             start = k
             for q in range(lo, hi):
                 g = lat_order[q]
                 p = x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2]
                 if p >= p_min_km[g]:
-                    if fill:
-                        # insertion keeps the group sorted by station index
-                        m = k
-                        while m > start and g_idx[m - 1] > g:
-                            g_idx[m] = g_idx[m - 1]
-                            p_out[m] = p_out[m - 1]
-                            m -= 1
-                        g_idx[m] = g
-                        p_out[m] = p
-                        t_idx[k] = t
-                        s_idx[k] = s
+                    # insertion keeps the group sorted by station index
+                    m = k
+                    while m > start and g_idx[m - 1] > g:
+                        g_idx[m] = g_idx[m - 1]
+                        p_out[m] = p_out[m - 1]
+                        m -= 1
+                    g_idx[m] = g
+                    p_out[m] = p
+                    t_idx[k] = t
+                    s_idx[k] = s
                     k += 1
-    return k
+    return t_idx[:k].copy(), s_idx[:k].copy(), g_idx[:k].copy(), p_out[:k].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _grown(a, capacity, k):
+    b = np.empty(capacity, a.dtype)
+    b[:k] = a[:k]
+    return b
 
 
 def visible_triples(sat_ecef_km: np.ndarray, sta_unit: np.ndarray, p_min_km: np.ndarray):
@@ -124,16 +140,9 @@ def visible_triples(sat_ecef_km: np.ndarray, sta_unit: np.ndarray, p_min_km: np.
     # Widest Earth-central angle at which any station still sees the satellite, plus a margin.
     a = float(np.linalg.norm(sat[0, 0])) if sat.size else 1.0
     band = float(np.max(np.arccos(np.clip(pmin / a, -1.0, 1.0)))) + 1e-9 if pmin.size else 0.0
-    empty_i = np.empty(0, np.int32)
-    empty_f = np.empty(0, np.float64)
-    total = _visible_pass(sat, unit, pmin, order, lat_sorted, band, False,
-                          empty_i, empty_i, empty_i, empty_f)
-    t_idx = np.empty(total, np.int32)
-    s_idx = np.empty(total, np.int32)
-    g_idx = np.empty(total, np.int32)
-    p = np.empty(total, np.float64)
-    _visible_pass(sat, unit, pmin, order, lat_sorted, band, True, t_idx, s_idx, g_idx, p)
-    return t_idx, s_idx, g_idx, p
+    # A first guess at the output size: a few visible stations per satellite and sample.
+    capacity = 4 * sat.shape[0] * sat.shape[1] if sat.ndim == 3 else 0
+    return _visible_pass(sat, unit, pmin, order, lat_sorted, band, capacity)
 
 
 def elevation_reference_rad(sat_ecef_km: np.ndarray, sta_ecef_km: np.ndarray):

@@ -148,15 +148,17 @@ def _slot(keys, key, shift):
 
 
 @njit(cache=True, nogil=True)
-def _dp_matching(nv, verts, edges, ne, ua, ub, pw, lpos, wmat, emat, f, choice, matched):
+def _dp_matching(nv, verts, edges, ne, ua, ub, pw, lpos, wmat, emat, f, choice, low, nbr, matched):
     """Exact maximum-weight matching of one small component by DP over station subsets.
 
     ``f[m]`` is the best matching inside the station subset ``m``; its lowest station is either
     left unmatched or matched to a neighbour in ``m``. Ties keep the lowest station unmatched, so
-    the result is deterministic.
+    the result is deterministic. ``low[m]`` is the lowest set bit of ``m``; ``nbr`` is scratch
+    for the neighbour bit masks.
     """
     for j in range(nv):
         lpos[verts[j]] = j
+        nbr[j] = 0
     for k in range(ne):
         p = edges[k]
         i, j = lpos[ua[p]], lpos[ub[p]]
@@ -164,34 +166,28 @@ def _dp_matching(nv, verts, edges, ne, ua, ub, pw, lpos, wmat, emat, f, choice, 
         wmat[j, i] = pw[p]
         emat[i, j] = p
         emat[j, i] = p
+        nbr[i] |= 1 << j
+        nbr[j] |= 1 << i
     full = (1 << nv) - 1
     f[0] = 0.0
     for m in range(1, full + 1):
-        i = 0
-        while not (m >> i) & 1:
-            i += 1
+        i = low[m]
         rest = m ^ (1 << i)
         best = f[rest]
         ch = -1
-        r = rest
+        r = rest & nbr[i]
         while r:
-            j = 0
-            while not (r >> j) & 1:
-                j += 1
-            r ^= 1 << j
-            w = wmat[i, j]
-            if w > 0.0:
-                v = w + f[rest ^ (1 << j)]
-                if v > best:
-                    best = v
-                    ch = j
+            j = low[r]
+            r &= r - 1
+            v = wmat[i, j] + f[rest ^ (1 << j)]
+            if v > best:
+                best = v
+                ch = j
         f[m] = best
         choice[m] = ch
     m = full
     while m:
-        i = 0
-        while not (m >> i) & 1:
-            i += 1
+        i = low[m]
         j = choice[m]
         if j >= 0:
             matched[emat[i, j]] = True
@@ -888,6 +884,10 @@ def _gb_kernel(
     emat = np.zeros((dp_max, dp_max), np.int64)
     f = np.empty(1 << dp_max, np.float64)
     choice = np.empty(1 << dp_max, np.int64)
+    low = np.zeros(1 << dp_max, np.int64)  # lowest set bit of every subset
+    for m in range(1, 1 << dp_max):
+        low[m] = 0 if m & 1 else low[m >> 1] + 1
+    nbr = np.zeros(max(1, dp_max), np.int64)
 
     for t in samples:
         lo, hi = offsets[t], offsets[t + 1]
@@ -1032,6 +1032,8 @@ def _gb_kernel(
                             emat,
                             f,
                             choice,
+                            low,
+                            nbr,
                             matched,
                         )
                     elif nv <= blossom_max:

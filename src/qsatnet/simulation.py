@@ -146,22 +146,41 @@ class _PairModel:
 
 
 def _pair_model(scenario: Scenario) -> _PairModel:
-    p_dark = source.dark_click_probability(
-        scenario.sky_radiance_uw_per_cm2_sr_nm * 1e-6 / 1e-4 / 1e-9,
+    return _pair_model_of(
+        scenario.sky_radiance_uw_per_cm2_sr_nm,
         scenario.fov_sr,
         scenario.rx_radius_m,
-        scenario.filter_bandwidth_nm * 1e-9,
-        scenario.detection_window_ns * 1e-9,
-        scenario.wavelength_nm * 1e-9,
-    )
-    amplitudes = source.fock_amplitudes(scenario.mean_photon_number, scenario.amplitude_normalization)
-    # Every station shares one sky radiance, so the pair's larger P_d is that common value.
-    succ, phi = source.pair_polynomials(amplitudes, p_dark)
-    return _PairModel(
-        np.ascontiguousarray(succ, np.float64),
-        np.ascontiguousarray(phi, np.float64),
+        scenario.filter_bandwidth_nm,
+        scenario.detection_window_ns,
+        scenario.wavelength_nm,
+        scenario.mean_photon_number,
+        scenario.amplitude_normalization,
         scenario.repetition_rate_hz,
     )
+
+
+@lru_cache(maxsize=64)
+def _pair_model_of(
+    sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm, mu, normalization,
+    repetition_rate_hz,
+) -> _PairModel:
+    # Cached: the enumeration takes ~2 ms, and every chunk of every simulated day needs it.
+    p_dark = source.dark_click_probability(
+        sky_radiance * 1e-6 / 1e-4 / 1e-9,
+        fov_sr,
+        rx_radius_m,
+        filter_nm * 1e-9,
+        window_ns * 1e-9,
+        wavelength_nm * 1e-9,
+    )
+    amplitudes = source.fock_amplitudes(mu, normalization)
+    # Every station shares one sky radiance, so the pair's larger P_d is that common value.
+    succ, phi = source.pair_polynomials(amplitudes, p_dark)
+    succ = np.ascontiguousarray(succ, np.float64)
+    phi = np.ascontiguousarray(phi, np.float64)
+    succ.flags.writeable = False
+    phi.flags.writeable = False
+    return _PairModel(succ, phi, repetition_rate_hz)
 
 
 @numba.njit(cache=True, nogil=True)

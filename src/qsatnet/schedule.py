@@ -27,8 +27,8 @@ round has a larger component is suspended; its large components are matched by t
 algorithm of rustworkx on exactly scaled integer weights, and the compiled pass resumes the sample
 from there. On inputs without ties in the matching weights, every path gives the same schedule as
 :func:`greedy_backoff_reference`; with ties, each path picks one of the maximum-weight matchings,
-deterministically. The compiled blossom matcher rounds weights to 2^-52 of its component's
-heaviest edge, so matchings whose totals differ by less than that are treated as tied.
+deterministically. The compiled blossom matcher rounds weights to 2^-48 (3.6e-15) of its
+component's heaviest edge, so matchings whose totals differ by less than that are treated as tied.
 """
 
 from __future__ import annotations
@@ -698,15 +698,18 @@ def _blossom_mate(nv, wint):
 
     Args:
         nv: number of vertices.
-        wint: ``(nv, nv)`` int64 symmetric weights, > 0 on edges and 0 where there is none;
-            keep them below 2^60 so that dual sums stay in int64.
+        wint: ``(nv, nv)`` int64 symmetric even weights, > 0 on edges and 0 where there is
+            none; keep ``nv * max(wint)`` below 2^58 so that the potentials of the fractional
+            start stay well inside int64.
 
     Returns:
         ``(nv,)`` int64 partner of every vertex, -1 where unmatched.
     """
     n = nv
     m = 2 * n + 1  # ids: 0 = none, 1..n vertices, n+1..2n blossoms
-    G = np.zeros((m, m, 3), np.int64)  # stored edge (u, v, w) between two ids
+    # Stored edge (u, v, w) between two ids. Only the vertex block needs a value now: a
+    # blossom's row and column are written when it is formed, before anything reads them.
+    G = np.empty((m, m, 3), np.int64)
     for i in range(1, n + 1):
         for j in range(1, n + 1):
             G[i, j, 0] = i
@@ -714,12 +717,12 @@ def _blossom_mate(nv, wint):
             G[i, j, 2] = wint[i - 1, j - 1]
     I = np.zeros((8, m), np.int64)
     FF = np.zeros((m, n + 1), np.int64)
-    FL = np.zeros((m, n + 2), np.int64)
-    Q = np.zeros(8 * m, np.int64)
+    FL = np.empty((m, n + 2), np.int64)
+    Q = np.empty(8 * m, np.int64)
     C = np.zeros(4, np.int64)
-    STK = np.zeros(4 * m, np.int64)
-    STK2 = np.zeros((4 * m, 2), np.int64)
-    TMP = np.zeros(n + 2, np.int64)
+    STK = np.empty(4 * m, np.int64)
+    STK2 = np.empty((4 * m, 2), np.int64)
+    TMP = np.empty(n + 2, np.int64)
     for u in range(1, n + 1):
         I[_ST, u] = u
         FF[u, u] = u
@@ -778,9 +781,9 @@ def _blossom_mate(nv, wint):
 def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched):
     """Exact maximum-weight matching of one mid-size component with :func:`_blossom_mate`.
 
-    Weights are scaled to integers below 2^53 relative to the component's heaviest edge, so two
-    matchings whose weights differ by less than ~1e-16 of it may be confused; ties aside, that is
-    the resolution of the float rates themselves.
+    Weights are scaled to integers up to 2^49 relative to the component's heaviest edge (which
+    leaves the potentials of the fractional start room in int64 up to 96 stations), so two
+    matchings whose weights differ by less than ~4e-15 of it may be confused.
     """
     for j in range(nv):
         lpos[verts[j]] = j
@@ -792,7 +795,7 @@ def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched):
     for k in range(ne):
         p = edges[k]
         i, j = lpos[ua[p]], lpos[ub[p]]
-        wi = 2 * max(np.int64(1), np.int64(np.rint(pw[p] / wtop * 2.0**52)))
+        wi = 2 * max(np.int64(1), np.int64(np.rint(pw[p] / wtop * 2.0**48)))
         wint[i, j] = wi
         wint[j, i] = wi
         eid[i, j] = p

@@ -300,8 +300,10 @@ def simulate(
     busiest = int(np.bincount(probe_t, minlength=probe.size).max()) if probe_t.size else 0
     per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
 
-    def run_chunk(lo: int) -> list:
-        """Scheduled links ``(t, sat, a, b, rate)`` of the samples ``lo:lo + per_chunk``."""
+    model = _pair_model(scenario)
+
+    def run_chunk(lo: int) -> tuple:
+        """Scheduled links ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``."""
         t_chunk = t_all[lo : lo + per_chunk]
         lt, ls, la, lb, lr = candidate_links(scenario, stations, t_chunk, const)
         offsets = np.searchsorted(lt, np.arange(t_chunk.shape[0] + 1)).astype(np.int64)
@@ -318,7 +320,10 @@ def simulate(
             )
             out.append((lt[sl][mask] + lo, ls[sl][mask], la[sl][mask], lb[sl][mask], lr[sl][mask]))
             b0 = b1
-        return out
+        t, s, a, b, r = (np.concatenate([o[i] for o in out]) for i in range(5))
+        # fidelity of the scheduled links, from their geometry at their own samples
+        fid = _link_fidelity(scenario, stations, const, model, t_all[t], s, a, b) if t.size else r
+        return t, s, a, b, r, fid
 
     starts = range(0, n_t, per_chunk)
     if n_threads == 1 or len(starts) == 1:
@@ -327,23 +332,15 @@ def simulate(
         # The compiled kernels release the GIL; map keeps the chunks in time order.
         with ThreadPoolExecutor(max_workers=min(n_threads, len(starts))) as pool:
             parts = list(pool.map(run_chunk, starts))
-    chosen = [batch for part in parts for batch in part]
-    t, s, a, b, r = (np.concatenate([c[i] for c in chosen]) for i in range(5))
-    return _metrics(scenario, stations, const, t, s, a, b, r, n_t, start)
+    t, s, a, b, r, fid = (np.concatenate([part[i] for part in parts]) for i in range(6))
+    return _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start)
 
 
-def _metrics(scenario, stations, const, t, s, a, b, r, n_t, start) -> SimulationResult:
-    """Day metric and companions from the scheduled links ``(n_sched,)`` each."""
-    model = _pair_model(scenario)
+def _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start) -> SimulationResult:
+    """Day metric and companions from the scheduled links and their fidelities, ``(n_sched,)``."""
     n_sta = len(stations)
     total = float(r.sum())
-    if r.size:
-        # Recover each link's transmissivities from its geometry at its own sample.
-        t_s = time_grid_s(scenario.duration_s, scenario.step_s)[t]
-        fid = _link_fidelity(scenario, stations, const, model, t_s, s, a, b)
-        mean_fid = float(np.sum(r * fid) / total)
-    else:
-        mean_fid = float("nan")
+    mean_fid = float(np.sum(r * fid) / total) if r.size else float("nan")
     pair_key = a.astype(np.int64) * n_sta + b
     keys, inverse = np.unique(pair_key, return_inverse=True)
     pair_rate = np.bincount(inverse, weights=r, minlength=keys.size) / n_t

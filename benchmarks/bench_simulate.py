@@ -28,8 +28,7 @@ CASES = {
     "starlink 72x22 @53, population, greedy-backoff": ({"orbits": STARLINK}, 24),
     "starlink 72x22 @53, 1000 random-land, global-greedy": (
         {"orbits": STARLINK, "scheduler": "global-greedy", **LAND_1000}, 24),
-    "starlink 72x22 @53, 1000 random-land, greedy-backoff (1 h window, x24)": (
-        {"orbits": STARLINK, **LAND_1000}, 1),
+    "starlink 72x22 @53, 1000 random-land, greedy-backoff": ({"orbits": STARLINK, **LAND_1000}, 24),
 }
 
 CHILD = r"""

@@ -45,8 +45,9 @@ SCHEDULERS = ("greedy-backoff", "global-greedy", "exact")
 _DP_MAX_STATIONS = 10
 
 # Up to this many stations a component goes to the compiled dense blossom matcher (O(k^3) time,
-# O(k^2) memory); larger ones to rustworkx, which is faster on big sparse components.
-_BLOSSOM_MAX_STATIONS = 96
+# 24 (2k + 1)^2 bytes of state: 216 MB at 1500); larger ones to rustworkx. With its fractional
+# start the compiled matcher is ~4x faster than rustworkx even at ~600 stations.
+_BLOSSOM_MAX_STATIONS = 1500
 
 _HASH_MULT = np.uint64(11400714819323198485)  # 2^64 / golden ratio: Fibonacci hashing
 

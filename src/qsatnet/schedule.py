@@ -27,7 +27,7 @@ round has a larger component is suspended; its large components are matched by t
 algorithm of rustworkx on exactly scaled integer weights, and the compiled pass resumes the sample
 from there. On inputs without ties in the matching weights, every path gives the same schedule as
 :func:`greedy_backoff_reference`; with ties, each path picks one of the maximum-weight matchings,
-deterministically. The compiled blossom matcher rounds weights to 2^-48 (3.6e-15) of its
+deterministically. The compiled blossom matcher rounds weights to 2^-46 (1.4e-14) of its
 component's heaviest edge, so matchings whose totals differ by less than that are treated as tied.
 """
 
@@ -474,10 +474,11 @@ def _on_found_edge(eu, ev, n, G, I, FF, FL, Q, C, STK, STK2, TMP):
 
 
 @njit(cache=True, nogil=True)
-def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
+def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ, ADJW):
     """One primal-dual phase: True if the matching grew, False if it is optimal.
 
-    ``ADJ[ADJ0[u]:ADJ0[u + 1]]`` are the neighbours of vertex ``u`` (ids 1..n).
+    ``ADJ[ADJ0[u]:ADJ0[u + 1]]`` are the neighbours of vertex ``u`` (ids 1..n), ``ADJW`` the
+    weights of those edges (read in order, so the scan does not touch the large ``G``).
     """
     nx_ = C[_NX]
     for x in range(1, nx_ + 1):
@@ -509,7 +510,7 @@ def _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
             lab_u = I[_LAB, u]
             for k in range(ADJ0[u], ADJ0[u + 1]):
                 v = ADJ[k]
-                w = G[u, v, 2]
+                w = ADJW[k]
                 x = I[_ST, v]
                 if x == stu:
                     continue
@@ -687,7 +688,20 @@ def _fractional_start(n, wint):
 
 
 @njit(cache=True, nogil=True)
+def _workspace_size(n):
+    """int64 entries of the work space :func:`_blossom_mate_in` needs for ``n`` vertices."""
+    m = 2 * n + 1
+    return 3 * m * m + m * (8 + (n + 1) + (n + 2) + 8 + 4 + 8) + (n + 2) + 2 * (n + 2) + 2 * n * n
+
+
+@njit(cache=True, nogil=True)
 def _blossom_mate(nv, wint):
+    """Exact maximum-weight matching of a dense graph; see :func:`_blossom_mate_in`."""
+    return _blossom_mate_in(nv, wint, np.empty(_workspace_size(nv), np.int64))
+
+
+@njit(cache=True, nogil=True)
+def _blossom_mate_in(nv, wint, ws):
     """Exact maximum-weight matching (not necessarily perfect) of a dense graph.
 
     Edmonds' primal-dual blossom method in integer arithmetic, O(nv^3), started from an optimal
@@ -702,35 +716,51 @@ def _blossom_mate(nv, wint):
         wint: ``(nv, nv)`` int64 symmetric even weights, > 0 on edges and 0 where there is
             none; keep ``nv * max(wint)`` below 2^58 so that the potentials of the fractional
             start stay well inside int64.
+        ws: int64 work space of at least :func:`_workspace_size` ``(nv)`` entries, any content
+            (reused across calls: a large fresh allocation costs its page faults every time).
 
     Returns:
         ``(nv,)`` int64 partner of every vertex, -1 where unmatched.
     """
     n = nv
     m = 2 * n + 1  # ids: 0 = none, 1..n vertices, n+1..2n blossoms
+    o = 0
     # Stored edge (u, v, w) between two ids. Only the vertex block needs a value now: a
     # blossom's row and column are written when it is formed, before anything reads them.
-    G = np.empty((m, m, 3), np.int64)
+    G = ws[o : o + 3 * m * m].reshape((m, m, 3))
+    o += 3 * m * m
     for i in range(1, n + 1):
         for j in range(1, n + 1):
             G[i, j, 0] = i
             G[i, j, 1] = j
             G[i, j, 2] = wint[i - 1, j - 1]
-    I = np.zeros((8, m), np.int64)
-    FF = np.zeros((m, n + 1), np.int64)
-    FL = np.empty((m, n + 2), np.int64)
-    Q = np.empty(8 * m, np.int64)
+    I = ws[o : o + 8 * m].reshape((8, m))
+    o += 8 * m
+    I[:] = 0
+    # FF[b, v]: the sub-blossom of b holding vertex v; vertex rows are zero but for FF[v, v],
+    # a blossom's row is written when it is formed
+    FF = ws[o : o + m * (n + 1)].reshape((m, n + 1))
+    o += m * (n + 1)
+    FF[: n + 1, :] = 0
+    FL = ws[o : o + m * (n + 2)].reshape((m, n + 2))
+    o += m * (n + 2)
+    Q = ws[o : o + 8 * m]
+    o += 8 * m
+    STK = ws[o : o + 4 * m]
+    o += 4 * m
+    STK2 = ws[o : o + 8 * m].reshape((4 * m, 2))
+    o += 8 * m
+    TMP = ws[o : o + n + 2]
+    o += n + 2
+    ADJ0 = ws[o : o + n + 2]
+    o += n + 2
+    ADJ = ws[o : o + n * n]
+    o += n * n
+    ADJW = ws[o : o + n * n]
     C = np.zeros(4, np.int64)
-    STK = np.empty(4 * m, np.int64)
-    STK2 = np.empty((4 * m, 2), np.int64)
-    TMP = np.empty(n + 2, np.int64)
     for u in range(1, n + 1):
         I[_ST, u] = u
         FF[u, u] = u
-        top = 0
-        for v in range(n):
-            top = max(top, wint[u - 1, v])
-        I[_LAB, u] = top
     # Jump start from the optimum of the fractional relaxation (see _fractional_start).
     sigma, lab = _fractional_start(n, wint)
     for u in range(1, n + 1):
@@ -760,16 +790,16 @@ def _blossom_mate(nv, wint):
             I[_MATE, a + 1] = b + 1
             I[_MATE, b + 1] = a + 1
     C[_NX] = n
-    ADJ0 = np.zeros(n + 2, np.int64)
-    ADJ = np.empty(n * n, np.int64)
+    ADJ0[:] = 0
     for i in range(1, n + 1):
         ADJ0[i + 1] = ADJ0[i]
         for j in range(1, n + 1):
             if wint[i - 1, j - 1] > 0:
                 ADJ[ADJ0[i + 1]] = j
+                ADJW[ADJ0[i + 1]] = wint[i - 1, j - 1]
                 ADJ0[i + 1] += 1
     # Phases are sequential: each augmentation changes the duals the next phase starts from.
-    while _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ):
+    while _search(n, G, I, FF, FL, Q, C, STK, STK2, TMP, ADJ0, ADJ, ADJW):
         pass
     res = np.full(n, -1, np.int64)
     for u in range(1, n + 1):
@@ -779,29 +809,32 @@ def _blossom_mate(nv, wint):
 
 
 @njit(cache=True, nogil=True)
-def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched):
+def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched, ws, ws2):
     """Exact maximum-weight matching of one mid-size component with :func:`_blossom_mate`.
 
-    Weights are scaled to integers up to 2^49 relative to the component's heaviest edge (which
-    leaves the potentials of the fractional start room in int64 up to 96 stations), so two
-    matchings whose weights differ by less than ~4e-15 of it may be confused.
+    Weights are scaled to integers up to 2^47 relative to the component's heaviest edge (which
+    keeps the potentials of the fractional start, at most ``nv`` times the largest cost, below
+    2^59 up to 2048 stations), so two matchings whose weights differ by less than ~1.4e-14 of it
+    may be confused. ``ws`` and ``ws2`` are int64 work spaces of at least
+    ``_workspace_size(nv)`` and ``2 nv^2`` entries.
     """
     for j in range(nv):
         lpos[verts[j]] = j
     wtop = 0.0
     for k in range(ne):
         wtop = max(wtop, pw[edges[k]])
-    wint = np.zeros((nv, nv), np.int64)
-    eid = np.zeros((nv, nv), np.int64)
+    wint = ws2[: nv * nv].reshape((nv, nv))
+    wint[:] = 0
+    eid = ws2[nv * nv : 2 * nv * nv].reshape((nv, nv))
     for k in range(ne):
         p = edges[k]
         i, j = lpos[ua[p]], lpos[ub[p]]
-        wi = 2 * max(np.int64(1), np.int64(np.rint(pw[p] / wtop * 2.0**48)))
+        wi = 2 * max(np.int64(1), np.int64(np.rint(pw[p] / wtop * 2.0**46)))
         wint[i, j] = wi
         wint[j, i] = wi
         eid[i, j] = p
         eid[j, i] = p
-    mate = _blossom_mate(nv, wint)
+    mate = _blossom_mate_in(nv, wint, ws)
     for i in range(nv):
         if mate[i] > i:
             matched[eid[i, mate[i]]] = True
@@ -892,6 +925,9 @@ def _gb_kernel(
     for m in range(1, 1 << dp_max):
         low[m] = 0 if m & 1 else low[m >> 1] + 1
     nbr = np.zeros(max(1, dp_max), np.int64)
+    # work spaces of the blossom matcher, grown to the largest component met
+    ws = np.empty(0, np.int64)
+    ws2 = np.empty(0, np.int64)
 
     for t in samples:
         lo, hi = offsets[t], offsets[t + 1]
@@ -1041,6 +1077,9 @@ def _gb_kernel(
                             matched,
                         )
                     elif nv <= blossom_max:
+                        if ws.shape[0] < _workspace_size(nv):
+                            ws = np.empty(_workspace_size(nv), np.int64)
+                            ws2 = np.empty(2 * nv * nv, np.int64)
                         _dense_blossom(
                             nv,
                             vorder[vstart[c] :],
@@ -1051,6 +1090,8 @@ def _gb_kernel(
                             pw,
                             lpos,
                             matched,
+                            ws,
+                            ws2,
                         )
                     elif not use_ext:
                         for k in range(estart[c], estart[c + 1]):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from numba import njit
 
 from qsatnet import schedule as sched
 from qsatnet.errors import QsatnetError
@@ -189,6 +190,13 @@ def test_blossom_matcher_equals_networkx_on_larger_graphs(seed):
         assert sum(int(w[i, j]) for i, j in matched) == best
 
 
+@njit
+def _fractional_start(n, w):
+    # Called through a compiled wrapper: numba cannot box the arrays of a cached function
+    # that was first compiled as a callee of another one ("descr is NULL").
+    return sched._fractional_start(n, w)
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_fractional_start_is_an_optimal_fractional_matching(seed):
     """Feasible even duals, tight on the assignment, and equal to its value (LP duality)."""
@@ -197,7 +205,7 @@ def test_fractional_start_is_an_optimal_fractional_matching(seed):
         n = int(rng.integers(1, 40))
         w = np.triu(rng.integers(1, 50, (n, n)) * (rng.random((n, n)) < 0.4), 1) * 2
         w = (w + w.T).astype(np.int64)
-        sigma, lab = sched._fractional_start(n, w)
+        sigma, lab = _fractional_start(n, w)
         assert sorted(sigma.tolist()) == list(range(n))
         assert (lab >= 0).all() and (lab % 2 == 0).all()
         assert (lab[:, None] + lab[None, :] >= 2 * w)[w > 0].all()

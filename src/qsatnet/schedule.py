@@ -599,6 +599,7 @@ def _fractional_start(n, wint):
     way = np.zeros(n + 1, np.int64)
     minv = np.empty(n + 1, np.int64)
     used = np.empty(n + 1, np.bool_)
+    used_cols = np.empty(n + 1, np.int64)
     # Symmetric start: greedy matching duals (each vertex's dual lowered in turn as far as its
     # edges allow, kept at multiples of 4) as both row and column potentials, and the tight
     # edges of a greedy matching assigned both ways; vertices whose dual is zero take their
@@ -641,6 +642,15 @@ def _fractional_start(n, wint):
             row_of[best] = i
             col_of[best] = i
             row_of[i] = best
+    # Costs in one table, without a branch: a missing edge costs `never`, above any path that
+    # uses real edges only (potentials stay below 2^59), so no search ever takes one.
+    never = np.int64(1) << 60
+    cost = np.empty((n + 1, n + 1), np.int64)
+    for i in range(1, n + 1):
+        for j in range(1, n + 1):
+            w = wint[i - 1, j - 1]
+            cost[i, j] = -2 * w if w > 0 else never
+        cost[i, i] = 0
     for i in range(1, n + 1):
         if col_of[i] != 0:
             continue
@@ -649,28 +659,31 @@ def _fractional_start(n, wint):
         for j in range(n + 1):
             minv[j] = inf
             used[j] = False
+        n_used = 0
         while True:
             used[j0] = True
+            used_cols[n_used] = j0
+            n_used += 1
             i0 = row_of[j0]
             delta = inf
             j1 = 0
             for j in range(1, n + 1):
                 if used[j]:
                     continue
-                if j == i0 or wint[i0 - 1, j - 1] > 0:
-                    cur = -2 * wint[i0 - 1, j - 1] - pu[i0] - pv[j]
-                    if cur < minv[j]:
-                        minv[j] = cur
-                        way[j] = j0
+                cur = cost[i0, j] - pu[i0] - pv[j]
+                if cur < minv[j]:
+                    minv[j] = cur
+                    way[j] = j0
                 if minv[j] < delta:
                     delta = minv[j]
                     j1 = j
+            for k in range(n_used):
+                j = used_cols[k]
+                pu[row_of[j]] += delta
+                pv[j] -= delta
+            # (the used columns' minv is never read again)
             for j in range(n + 1):
-                if used[j]:
-                    pu[row_of[j]] += delta
-                    pv[j] -= delta
-                else:
-                    minv[j] -= delta
+                minv[j] -= delta
             j0 = j1
             if row_of[j0] == 0:
                 break
@@ -681,6 +694,8 @@ def _fractional_start(n, wint):
     sigma = np.empty(n, np.int64)
     lab = np.empty(n, np.int64)
     for j in range(1, n + 1):
+        if cost[row_of[j], j] == never:
+            raise AssertionError("fractional start assigned a missing edge")
         sigma[row_of[j] - 1] = j - 1
     for u in range(1, n + 1):
         lab[u - 1] = -(pu[u] + pv[u]) // 2

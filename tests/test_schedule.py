@@ -190,6 +190,27 @@ def test_blossom_matcher_equals_networkx_on_larger_graphs(seed):
         assert sum(int(w[i, j]) for i, j in matched) == best
 
 
+def test_blossom_matcher_equals_rustworkx_on_large_sparse_graphs():
+    """Components of hundreds of stations (as in a large shell over 1000 stations) go to the
+    compiled matcher too: its totals equal rustworkx's on sparse graphs of that size."""
+    import rustworkx as rx
+
+    rng = np.random.default_rng(7)
+    for n in (150, 300, 600):
+        # a geometric graph: stations near each other share satellites
+        xy = rng.random((n, 2))
+        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+        w = np.triu((d < 2.5 / np.sqrt(n)) * rng.integers(1, 2**40, (n, n)), 1) * 2
+        w = (w + w.T).astype(np.int64)
+        mate = sched._blossom_mate(n, w)
+        total = sum(int(w[i, mate[i]]) for i in range(n) if mate[i] > i)
+        g = rx.PyGraph()
+        g.add_nodes_from(range(n))
+        g.add_edges_from([(int(i), int(j), int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w)))])
+        best = sum(int(w[u, v]) for u, v in rx.max_weight_matching(g, weight_fn=int))
+        assert total == best, n
+
+
 @njit
 def _fractional_start(n, w):
     # Called through a compiled wrapper: numba cannot box the arrays of a cached function

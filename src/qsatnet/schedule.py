@@ -579,9 +579,10 @@ def _fractional_start(n, wint):
 
     The maximum-weight assignment on the bipartite double cover (every vertex once as a row and
     once as a column; the diagonal, weight 0, leaves a vertex unmatched) is solved by the
-    shortest-augmenting-path Hungarian method, started from greedy matching duals. Averaging each vertex's row and column potentials
-    gives duals that are feasible for the matching problem and tight on every edge of the
-    assignment, whose cycles are then matched alternately.
+    shortest-augmenting-path Hungarian method, started from greedy matching duals. Averaging
+    each vertex's row and column potentials gives duals that are feasible for the matching
+    problem and tight on every edge of the assignment, whose cycles are then matched
+    alternately.
 
     Args:
         n: number of vertices.

@@ -304,7 +304,7 @@ def simulate(
     model = _pair_model(scenario)
 
     def run_chunk(lo: int) -> tuple:
-        """Scheduled links ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``."""
+        """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``."""
         t_chunk = t_all[lo : lo + per_chunk]
         lt, ls, la, lb, lr = candidate_links(scenario, stations, t_chunk, const)
         offsets = np.searchsorted(lt, np.arange(t_chunk.shape[0] + 1)).astype(np.int64)

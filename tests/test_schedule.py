@@ -248,6 +248,44 @@ def test_global_greedy_follows_rate_then_index_order():
     np.testing.assert_array_equal(mask, [True, False, False, True])
 
 
+@pytest.mark.parametrize("integer_rates", [False, True])
+def test_global_greedy_on_busy_samples_equals_one_full_sort(integer_rates):
+    """Samples with more links than the sorting slice give what one stable sort of all gives,
+    also when acceptances go on deep into the order (many satellites and stations)."""
+    rng = np.random.default_rng(11)
+    n_sat, n_sta, per_sample = 400, 900, 30000
+    cols = [[], [], [], []]
+    offsets = [0]
+    for _ in range(2):
+        a = rng.integers(0, n_sta - 1, per_sample)
+        b = a + 1 + rng.integers(0, n_sta - 1 - a)
+        s = rng.integers(0, n_sat, per_sample)
+        trip = np.unique(np.stack([s, a, b], 1), axis=0)  # sorted by (sat, a, b), unique
+        r = rng.integers(1, 4, len(trip)).astype(float) if integer_rates else rng.random(len(trip))
+        for c, v in zip(cols, (trip[:, 0], trip[:, 1], trip[:, 2], r + 1.0)):
+            c.append(v)
+        offsets.append(offsets[-1] + len(trip))
+    sat, sta_a, sta_b, rate = (np.concatenate(c) for c in cols)
+    offsets = np.array(offsets, np.int64)
+    assert np.diff(offsets).min() > 2 * sched._GG_SLICE
+    mask = schedule(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, method="global-greedy")
+    deepest = 0
+    for t in range(2):
+        lo, hi = offsets[t], offsets[t + 1]
+        taken_sat, taken_sta = set(), set()
+        expect = np.zeros(hi - lo, bool)
+        for pos, k in enumerate(np.argsort(-rate[lo:hi], kind="stable")):
+            i = lo + k
+            if sat[i] in taken_sat or sta_a[i] in taken_sta or sta_b[i] in taken_sta:
+                continue
+            expect[k] = True
+            deepest = max(deepest, pos)
+            taken_sat.add(sat[i])
+            taken_sta.update((sta_a[i], sta_b[i]))
+        np.testing.assert_array_equal(mask[lo:hi], expect)
+    assert deepest > 2 * sched._GG_SLICE  # the later slices mattered
+
+
 def test_deterministic_and_empty_samples():
     rng = np.random.default_rng(11)
     inst = random_links(rng, 6, 4, 8, 0.2, integer_rates=True)

@@ -156,6 +156,22 @@ def test_backoff_rounds_equal_reference():
     np.testing.assert_array_equal(mask, greedy_backoff_reference(*inst))
 
 
+def compiled_matching_total(w):
+    """Total weight of the compiled matcher's matching of the symmetric int matrix ``w``, after
+    checking that it is a matching on edges of ``w``."""
+    n = w.shape[0]
+    mate = sched._blossom_mate(n, w.astype(np.int64))
+    matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
+    assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
+    return sum(int(w[i, j]) for i, j in matched)
+
+
+def networkx_matching_total(w):
+    g = nx.Graph()
+    g.add_weighted_edges_from((i, j, int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w))))
+    return sum(g[u][v]["weight"] for u, v in nx.max_weight_matching(g))
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_blossom_matcher_equals_networkx(seed):
     rng = np.random.default_rng(seed)
@@ -163,13 +179,7 @@ def test_blossom_matcher_equals_networkx(seed):
         n = int(rng.integers(1, 16))
         w = np.triu(rng.integers(1, 6, (n, n)) * (rng.random((n, n)) < 0.5), 1) * 2
         w = w + w.T
-        mate = sched._blossom_mate(n, w.astype(np.int64))
-        matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
-        assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
-        g = nx.Graph()
-        g.add_weighted_edges_from((i, j, int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w))))
-        best = sum(g[u][v]["weight"] for u, v in nx.max_weight_matching(g))
-        assert sum(w[i, j] for i, j in matched) == best
+        assert compiled_matching_total(w) == networkx_matching_total(w)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -181,13 +191,7 @@ def test_blossom_matcher_equals_networkx_on_larger_graphs(seed):
         top = int(rng.choice([3, 1000, 10**12]))
         w = np.triu(rng.integers(1, top + 1, (n, n)) * (rng.random((n, n)) < rng.random()), 1)
         w = (w + w.T) * 2
-        mate = sched._blossom_mate(n, w.astype(np.int64))
-        matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
-        assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
-        g = nx.Graph()
-        g.add_weighted_edges_from((i, j, int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w))))
-        best = sum(g[u][v]["weight"] for u, v in nx.max_weight_matching(g))
-        assert sum(int(w[i, j]) for i, j in matched) == best
+        assert compiled_matching_total(w) == networkx_matching_total(w)
 
 
 def test_blossom_matcher_equals_rustworkx_on_large_sparse_graphs():
@@ -202,8 +206,7 @@ def test_blossom_matcher_equals_rustworkx_on_large_sparse_graphs():
         d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
         w = np.triu((d < 2.5 / np.sqrt(n)) * rng.integers(1, 2**40, (n, n)), 1) * 2
         w = (w + w.T).astype(np.int64)
-        mate = sched._blossom_mate(n, w)
-        total = sum(int(w[i, mate[i]]) for i in range(n) if mate[i] > i)
+        total = compiled_matching_total(w)
         g = rx.PyGraph()
         g.add_nodes_from(range(n))
         g.add_edges_from([(int(i), int(j), int(w[i, j])) for i, j in zip(*np.nonzero(np.triu(w)))])

@@ -303,12 +303,17 @@ def _set_match(u0, v0, n, G, I, FF, FL, STK2, TMP):
             STK2[sp, 0] = xr
             STK2[sp, 1] = v
             sp += 1
-            # rotate the cycle so that xr comes first
-            ln = I[_FLEN, u]
-            for i in range(ln):
-                TMP[i] = FL[u, (i + pr) % ln]
-            for i in range(ln):
-                FL[u, i] = TMP[i]
+            _rotate(u, pr, I, FL, TMP)
+
+
+@njit(cache=True, nogil=True)
+def _rotate(b, pr, I, FL, TMP):
+    """Rotate the cycle of blossom ``b`` so that its sub-blossom at position ``pr`` comes first."""
+    ln = I[_FLEN, b]
+    for i in range(ln):
+        TMP[i] = FL[b, (i + pr) % ln]
+    for i in range(ln):
+        FL[b, i] = TMP[i]
 
 
 @njit(cache=True, nogil=True)
@@ -337,11 +342,7 @@ def _expose(x, tv, n, G, I, FF, FL, STK2, TMP):
         pr = _get_pr(b, xr, I, FL)
         for i in range(pr):
             _set_match(FL[b, i], FL[b, i ^ 1], n, G, I, FF, FL, STK2, TMP)
-        ln = I[_FLEN, b]
-        for i in range(ln):
-            TMP[i] = FL[b, (i + pr) % ln]
-        for i in range(ln):
-            FL[b, i] = TMP[i]
+        _rotate(b, pr, I, FL, TMP)
         b = xr
     if xnv != 0:
         w = I[_ST, I[_PA, xnv]]
@@ -710,7 +711,8 @@ def _fractional_start(n, wint):
 def _workspace_size(n):
     """int64 entries of the work space :func:`_blossom_mate_in` needs for ``n`` vertices."""
     m = 2 * n + 1
-    return 3 * m * m + m * (8 + (n + 1) + (n + 2) + 8 + 4 + 8) + (n + 2) + 2 * (n + 2) + 2 * n * n
+    # G, then I, FF, FL, Q, STK, STK2 (m-sized rows), then TMP and ADJ0, then ADJ and ADJW
+    return 3 * m * m + m * (8 + (n + 1) + (n + 2) + 8 + 4 + 8) + 2 * (n + 2) + 2 * n * n
 
 
 @njit(cache=True, nogil=True)
@@ -829,7 +831,7 @@ def _blossom_mate_in(nv, wint, ws):
 
 @njit(cache=True, nogil=True)
 def _dense_blossom(nv, verts, edges, ne, ua, ub, pw, lpos, matched, ws, ws2):
-    """Exact maximum-weight matching of one mid-size component with :func:`_blossom_mate`.
+    """Exact maximum-weight matching of one mid-size component with :func:`_blossom_mate_in`.
 
     Weights are scaled to integers up to 2^47 relative to the component's heaviest edge (which
     keeps the potentials of the fractional start, at most ``nv`` times the largest cost, below

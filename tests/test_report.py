@@ -19,6 +19,7 @@ from qsatnet import report
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.store import RunStore
 from qsatnet.search.objective import Outcome
+from qsatnet.search.space import Design
 from qsatnet.stations import population_stations, random_land_stations
 
 N_TOTAL = 12
@@ -56,16 +57,29 @@ def _config(kind, stations, **extra):
     return {"kind": kind, "scenario": scenario, **extra}
 
 
-def _store_run(store, name, method, d, stations, seed, rows, station_list, config):
-    """Store a run's rows ``(inclinations, counts, feasible, rate)``, marking repeats as cached."""
-    store.open_run(name, method, d, stations, seed, len(rows), config, station_list)
+def _fidelity(rate):
+    # Made up, and distinct per design, so that a join on the wrong simulation shows.
+    return 0.9 + 0.001 * (rate % 50.0)
+
+
+def _coverage(rate):
+    return 0.5 + 0.004 * (rate % 100.0)
+
+
+def _store_run(store, name, method, d, stations, seed, rows, station_list, config, budget=None):
+    """Store a run's rows ``(inclinations, counts, feasible, rate)``, marking repeats as cached.
+
+    Simulations are keyed as the driver keys them, so the report can join them.
+    """
+    store.open_run(name, method, d, stations, seed, budget or len(rows), config, station_list)
     seen, stored = set(), []
     for k, (inc, counts, feasible, rate) in enumerate(rows):
-        key = json.dumps([inc, counts])
+        key = json.dumps(Design(tuple(inc), tuple(counts), feasible).cache_key())
         cached = feasible and key in seen
         if feasible and not cached:
             seen.add(key)
-            store.add_simulation(name, key, inc, counts, Outcome(rate, 0.9, 0.5, 0.01))
+            outcome = Outcome(rate, _fidelity(rate), _coverage(rate), 0.01)
+            store.add_simulation(name, key, inc, counts, outcome)
         stored.append(
             {
                 "iteration": k,
@@ -386,7 +400,8 @@ def test_index_html_links_every_png_and_is_self_contained(study, written):
     assert sorted(srcs) == sorted(p.name for _, p in written.figures)
     assert all((study[0] / s).is_file() for s in srcs)
     assert "<script" not in page and "http" not in page
-    assert page.count("<tr>") == 1 + len(written_rows(written))
+    # One table per scenario group, each with its header row.
+    assert page.count("<tr>") == len(SETS) + len(written_rows(written))
 
 
 def written_rows(written):

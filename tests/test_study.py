@@ -14,10 +14,14 @@ TINY = Scenario(orbits=(OrbitPlane(53.0, 12),), duration_s=3600.0, step_s=300.0)
 def test_grid_cells():
     cfg = StudyConfig(stations=("population",), orbits=(1, 2), methods=("ga", "random"), seeds=2)
     grid = cells(cfg)
-    assert grid[0] == Cell("population", 1, "brute-force", 0)
+    assert grid[0] == Cell("population", 5, "reference", 0)
+    assert grid[1] == Cell("population", 1, "brute-force", 0)
     assert Cell("population", 2, "equispaced", 0) in grid
     assert sum(not c.is_baseline for c in grid) == 2 * 2 * 2
-    assert len(grid) == 2 + 8
+    assert len(grid) == 1 + 2 + 8
+    names = [c.run for c in grid]
+    assert names[:3] == ["reference-population", "brute-force-population", "ga-D1-population-seed0"]
+    assert "equispaced-D2-population" in names and "random-D2-population-seed1" in names
 
 
 def test_quick_preset():
@@ -37,9 +41,10 @@ def test_study_resumes_and_does_not_recompute(tmp_path, monkeypatch):
                       brute_force_step_deg=45.0)
     ticks = []
     first = run_study(tmp_path, cfg, scenario=TINY, progress=lambda d, t, label: ticks.append((d, t)))
-    assert ticks[-1] == (4 + 4 + 3 + 4, 15)
+    assert ticks[-1] == (1 + 4 + 4 + 3 + 4, 16)
     with RunStore(tmp_path / "runs.sqlite") as store:
-        assert {r.method for r in store.runs()} == {"brute-force", "equispaced", "random"}
+        methods = {"reference", "brute-force", "equispaced", "random"}
+        assert {r.method for r in store.runs()} == methods
         assert all(r.status == "finished" for r in store.runs())
     import qsatnet.runs.driver as driver
 

@@ -211,7 +211,15 @@ def _print_summary(summary, as_json: bool) -> None:
 def _cmd_runs(args) -> int:
     from qsatnet.runs.driver import summarize
 
+    if (args.export or args.csv) and not args.run:
+        flag = "--export" if args.export else "--csv"
+        raise QsatnetError(
+            f"{flag} needs the run to write: add --run NAME (the names are listed by "
+            f"'qsatnet runs --store {args.store}')"
+        )
     with _open_store(args.store) as store:
+        if args.run:
+            return _one_run(store, args)
         infos = store.runs()
         if args.json:
             print(json.dumps([summarize(store, i.name).to_json() | {"status": i.status,
@@ -226,6 +234,42 @@ def _cmd_runs(args) -> int:
             print(f"{i.name:<40} {i.method:<12} {i.orbits:>2} {i.stations:<12} {i.seed:>4} "
                   f"{s.iterations:>5}/{i.budget:<5} {best:>12}")
     return 0
+
+
+def _one_run(store, args) -> int:
+    """``runs --run NAME``: the run's summary, and its exports (--export TOML, --csv FILE)."""
+    from qsatnet.runs.driver import summarize
+    from qsatnet.runs.history import export_design, iterations_csv, load_iterations
+
+    summary = summarize(store, args.run)
+    wrote = []
+    if args.export:
+        text, stale = export_design(store, args.run)
+        _write_text(args.export, text)
+        wrote.append(f"design: {args.export} (qsatnet simulate --config {args.export})")
+        if stale:
+            print(f"qsatnet: warning: {stale}", file=sys.stderr)
+    if args.csv:
+        _write_text(args.csv, iterations_csv(load_iterations(store, args.run)))
+        wrote.append(f"iterations: {args.csv} ({summary.iterations} rows)")
+    if args.json:
+        data = summary.to_json() | {"written": [w.split(":", 1)[0] for w in wrote]}
+        data.pop("trials")
+        print(json.dumps(data))
+        return 0
+    _print_summary(summary, False)
+    if summary.best_rate_epr_per_s is not None:
+        print(f"  best rate (exact) {summary.best_rate_epr_per_s!r} EPR pairs/s")
+    for w in wrote:
+        print(f"  wrote {w}")
+    return 0
+
+
+def _write_text(path: str, text: str) -> None:
+    try:
+        Path(path).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise QsatnetError(f"cannot write '{path}' ({exc.strerror}); give a writable path") from None
 
 
 def _csv(text: str, kind=str) -> tuple:
@@ -327,8 +371,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", metavar="DIR")
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("runs", help="list the runs of a store")
+    p = sub.add_parser("runs", help="list the runs of a store, or show and export one (--run)")
     p.add_argument("--store", default="runs.sqlite", metavar="FILE")
+    p.add_argument("--run", metavar="NAME", help="show this run only")
+    p.add_argument("--export", metavar="FILE.toml",
+                   help="write the run's scenario flying its best design (needs --run)")
+    p.add_argument("--csv", metavar="FILE", help="write every iteration of the run (needs --run)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_runs)
     return parser

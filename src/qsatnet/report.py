@@ -1,18 +1,28 @@
 """The study report: every figure and table of the evaluation, drawn from the run store alone.
 
-The report never simulates. It reads each run's stored iterations, reduces them to a
-:class:`RunResult`, turns those into plain figure data (:class:`BarChart`, :class:`LineChart`,
-:class:`MapData`: values, labels and titles, no matplotlib objects) and only then draws. Tests
-check the data; drawing is a few shared helpers.
+The report never simulates. It reads each run's stored iterations (:mod:`qsatnet.runs.history`),
+reduces them to a :class:`RunResult`, groups the runs by the scenario they were scored on, turns
+each group into plain figure data (:class:`BarChart`, :class:`LineChart`, :class:`MapData`:
+values, labels and titles, no matplotlib objects) and only then draws. Tests check the data;
+drawing is a few shared helpers.
 
-Figures (SPEC.md s.9):
+Scenario groups: a rate only compares with rates of the same scenario, so runs are grouped by
+everything that changes the metric: every stored scenario field but the orbits (each run's
+constellation comes from its designs), the content of the station list (a hash of names and
+coordinates), and the number of satellites N. Nothing ranks runs of two groups together, and a
+rate is called a day-average only for a full-day (86400 s) scenario.
 
-1. best rate by D and method, per station set, baselines beside (:func:`rate_by_method`);
-2. best-so-far rate versus simulator calls, per (D, station set) (:func:`convergence`);
-3. the 5-orbit comparison of methods across station sets (:func:`five_orbit_comparison`);
-4. the simulator call at which each method first reached its final best (:func:`first_call_of_best`);
-5. maps of each station set (:func:`station_maps`) and of the best constellation's ground tracks
-   per (station set, D) (:func:`track_maps`).
+The report opens with the recommended constellation of each group (:func:`recommendations`):
+the best design stored, its figures, its gain over the reference design and the best baseline,
+who found it, and the caveats that apply. Then, per group (SPEC.md s.9):
+
+1. best rate by D and method, baselines beside (:func:`rate_by_method`);
+2. best-so-far rate versus simulator calls, per D (:func:`convergence`);
+3. the simulator call at which each method first reached its final best (:func:`first_call_of_best`);
+4. maps of the station set (:func:`station_maps`) and of the best constellation's ground tracks
+   per D (:func:`track_maps`);
+
+and across groups, the 5-orbit comparison of methods (:func:`five_orbit_comparison`).
 
 Counting: an iteration is a *simulator call* iff it is feasible and not cached (the design was not
 simulated earlier in the run). Calls and iterations are numbered from 1.
@@ -25,6 +35,8 @@ in a notebook leaves the user's backend alone, and no figure lingers in pyplot's
 from __future__ import annotations
 
 import csv
+import dataclasses
+import hashlib
 import html
 import io
 import math
@@ -39,9 +51,11 @@ from matplotlib.figure import Figure
 from qsatnet import constants as C
 from qsatnet.errors import QsatnetError
 from qsatnet.orbits import Constellation
-from qsatnet.runs.store import RunStore
-from qsatnet.scenario import OrbitPlane
-from qsatnet.search.baselines import BASELINES
+from qsatnet.runs.history import Iteration, load_iterations
+from qsatnet.runs.history import reduce_run as reduce_iterations
+from qsatnet.runs.store import RunStore, canonical_json
+from qsatnet.scenario import OrbitPlane, Scenario
+from qsatnet.search.baselines import BASELINES, NAIVE_BASELINES, REFERENCE, reference_trials
 from qsatnet.search.optimizers import METHODS
 from qsatnet.stations import land_geometry
 
@@ -51,9 +65,16 @@ DPI = 110
 COMPARISON_ORBITS = 5
 TRACK_PERIODS = 3
 TRACK_STEP_S = 30.0
+# The published search budget and brute-force grid (SPEC.md s.8-9): less is flagged as a caveat.
+PUBLISHED_BUDGET = 1200
+PUBLISHED_BRUTE_FORCE_STEP_DEG = 1.0
+FULL_DAY_S = 86400.0
 
-_BASELINE_LABELS = {"equispaced": "equispaced (baseline)", "brute-force": "brute-force (baseline)"}
 _RATE_LABEL = "best rate (EPR pairs/s)"
+# Fields every scenario line names; any other field is named where it differs from the default.
+_SCENARIO_HEADLINE = (
+    "stations", "duration_s", "step_s", "altitude_km", "min_elevation_deg", "scheduler",
+)
 
 
 # --- stored results -------------------------------------------------------------------------------
@@ -73,6 +94,16 @@ class RunResult:
         first_call_of_best: 1-based simulator call that first reached the best, or None.
         best_so_far_epr_per_s: ``(simulator_calls,)`` best rate after each call, pairs/s.
         trials: ``[(label, rate_epr_per_s), ...]`` for baselines, empty for optimisers.
+        scenario: the stored scenario without its orbits, fields missing from an older store
+            filled with their defaults.
+        n_satellites: N (stored with baselines; an optimiser run's feasible designs sum to it),
+            None if the run holds no feasible design.
+        stations_sha256: hash of the stored station list (names and coordinates).
+        group: the scenario group's id (:func:`load_results`; the station set name unless two
+            groups share it).
+        budget: the stored budget (iterations) of the run.
+        step_deg: the brute-force grid step, deg; None for other runs.
+        best: the stored iteration that first reached the best (fidelity, coverage, numbers).
     """
 
     name: str
@@ -91,72 +122,120 @@ class RunResult:
     first_call_of_best: int | None
     best_so_far_epr_per_s: list[float]
     trials: list[tuple[str, float | None]] = field(default_factory=list)
+    scenario: dict = field(default_factory=dict)
+    n_satellites: int | None = None
+    stations_sha256: str = ""
+    group: str = ""
+    budget: int = 0
+    step_deg: float | None = None
+    best: Iteration | None = None
 
     @property
     def is_baseline(self) -> bool:
         return self.method in BASELINES
 
+    @property
+    def scenario_key(self) -> str:
+        """Everything that makes two runs' rates comparable, as one canonical text."""
+        return canonical_json(
+            {"scenario": self.scenario, "stations_sha256": self.stations_sha256,
+             "n_satellites": self.n_satellites}
+        )
 
-def reduce_run(info, rows: list[dict]) -> RunResult:
+    @property
+    def duration_s(self) -> float:
+        return float(self.scenario.get("duration_s", C.DURATION_S))
+
+
+def _default_scenario() -> dict:
+    data = Scenario().to_dict()
+    data.pop("orbits")
+    return data
+
+
+def station_list_sha256(station_list: list[dict]) -> str:
+    """Hash of a station list's content (every stored field: names, coordinates, altitudes)."""
+    return hashlib.sha256(canonical_json(station_list).encode("utf-8")).hexdigest()
+
+
+def reduce_run(info, iterations: list[Iteration], station_list: list[dict] | None = None) -> RunResult:
     """Reduce one run's stored iterations to its :class:`RunResult`.
 
     Args:
         info: the run's :class:`qsatnet.runs.store.RunInfo`.
-        rows: its iterations, in order, as returned by :meth:`RunStore.iterations`.
+        iterations: its iterations, in order (:func:`qsatnet.runs.history.load_iterations`).
+        station_list: its stored station list (for the scenario group).
 
     Returns:
         The run's result.
     """
-    best, best_row, first_iter, first_call = None, None, None, None
-    calls, curve = 0, []
-    for r in rows:
-        is_call = r["feasible"] and not r["cached"]
-        calls += is_call
-        rate = r["rate"]
-        # The first iteration to reach a new best is always a call: a cached design repeats a
-        # rate already seen, so it cannot be strictly higher than the best so far.
-        if rate is not None and (best is None or rate > best):
-            best, best_row, first_iter, first_call = rate, r, r["iteration"] + 1, calls
-        if is_call:
-            curve.append(best)
-    scenario = info.config.get("scenario", {})
-    trials = [(r.get("label") or "", r["rate"]) for r in rows] if info.method in BASELINES else []
+    red = reduce_iterations(iterations)
+    best = red.best
+    stored = dict(info.config.get("scenario", {}))
+    stored.pop("orbits", None)
+    scenario = {**_default_scenario(), **stored}
+    n_sat = info.config.get("n_total")
+    if n_sat is None:
+        n_sat = next((sum(it.counts) for it in iterations if it.feasible), None)
+    trials = [(it.label or "", it.rate_epr_per_s) for it in iterations] if info.method in BASELINES else []
+    step = info.config.get("step_deg") if info.method == "brute-force" else None
     return RunResult(
         name=info.name,
         method=info.method,
         orbits=info.orbits,
         stations=info.stations,
         seed=info.seed,
-        altitude_km=float(scenario.get("altitude_km", C.ALTITUDE_KM)),
-        j2=bool(scenario.get("j2", False)),
-        best_rate_epr_per_s=best,
-        best_inclinations_deg=list(best_row["inclinations"]) if best_row else [],
-        best_counts=list(best_row["counts"]) if best_row else [],
-        iterations=len(rows),
-        simulator_calls=calls,
-        first_iteration_of_best=first_iter,
-        first_call_of_best=first_call,
-        best_so_far_epr_per_s=curve,
+        altitude_km=float(scenario["altitude_km"]),
+        j2=bool(scenario["j2"]),
+        best_rate_epr_per_s=red.best_rate_epr_per_s,
+        best_inclinations_deg=list(best.inclinations_deg) if best else [],
+        best_counts=list(best.counts) if best else [],
+        iterations=red.iterations,
+        simulator_calls=red.simulator_calls,
+        first_iteration_of_best=red.first_iteration_of_best,
+        first_call_of_best=red.first_call_of_best,
+        best_so_far_epr_per_s=list(red.best_so_far_epr_per_s),
         trials=trials,
+        scenario=scenario,
+        n_satellites=None if n_sat is None else int(n_sat),
+        stations_sha256=station_list_sha256(station_list or []),
+        group=info.stations,
+        budget=int(info.budget),
+        step_deg=None if step is None else float(step),
+        best=best,
     )
 
 
 def load_results(store: RunStore) -> tuple[list[RunResult], dict[str, list[dict]]]:
-    """Every run of the store as a result, and each station set's stations.
+    """Every run of the store as a result, grouped by scenario, and each group's stations.
+
+    A group's id is its station set's name, with a short hash of the scenario appended when
+    two groups share a station set (say a 2-hour and a 24-hour run over ``population``).
 
     Args:
         store: an open run store.
 
     Returns:
-        ``(results, station_lists)``: results in table order (station set, D, method, seed);
-        ``station_lists[set]`` is the station list stored with the first run of that set.
+        ``(results, station_lists)``: results in table order (group, D, method, seed);
+        ``station_lists[group]`` is the station list stored with that group's runs.
     """
-    results, station_lists = [], {}
+    results, lists = [], {}
     for info in store.runs():
-        results.append(reduce_run(info, store.iterations(info.name)))
-        station_lists.setdefault(info.stations, store.station_list(info.name))
-    results.sort(key=lambda r: (r.stations, r.orbits, _method_rank(r.method), r.seed, r.name))
-    return results, station_lists
+        recs = store.station_list(info.name)
+        r = reduce_run(info, load_iterations(store, info.name), recs)
+        results.append(r)
+        lists.setdefault(r.scenario_key, recs)
+    by_set: dict[str, set[str]] = {}
+    for r in results:
+        by_set.setdefault(r.stations, set()).add(r.scenario_key)
+    ids = {}
+    for stations, keys in by_set.items():
+        for key in keys:
+            suffix = hashlib.sha256(key.encode("utf-8")).hexdigest()[:6]
+            ids[key] = stations if len(keys) == 1 else f"{stations}-{suffix}"
+    results = [dataclasses.replace(r, group=ids[r.scenario_key]) for r in results]
+    results.sort(key=lambda r: (r.group, r.orbits, _method_rank(r.method), r.seed, r.name))
+    return results, {ids[k]: v for k, v in sorted(lists.items(), key=lambda kv: ids[kv[0]])}
 
 
 def _method_rank(method: str) -> tuple[int, str]:
@@ -169,12 +248,69 @@ def _methods(results: list[RunResult]) -> list[str]:
     return sorted({r.method for r in results if not r.is_baseline}, key=_method_rank)
 
 
-def _station_sets(results: list[RunResult]) -> list[str]:
-    return sorted({r.stations for r in results})
+def _groups(results: list[RunResult]) -> list[str]:
+    """Scenario group ids present, sorted."""
+    return sorted({r.group or r.stations for r in results})
+
+
+def _of_group(results: list[RunResult], group: str) -> list[RunResult]:
+    return [r for r in results if (r.group or r.stations) == group]
 
 
 def _orbit_counts(results: list[RunResult]) -> list[int]:
     return sorted({r.orbits for r in results})
+
+
+# --- scenarios in words ---------------------------------------------------------------------------
+def _duration_text(seconds: float) -> str:
+    for unit, size in (("h", 3600.0), ("min", 60.0)):
+        if seconds >= size and seconds % size == 0:
+            return f"{seconds / size:g} {unit}"
+    return f"{seconds:g} s"
+
+
+def is_full_day(r: RunResult) -> bool:
+    """Whether the run's scenario simulates exactly one day (its rate is a day-average)."""
+    return r.duration_s == FULL_DAY_S
+
+
+def rate_phrase(r: RunResult) -> str:
+    """``day-average rate`` for a full-day scenario, else the averaging span in words."""
+    return "day-average rate" if is_full_day(r) else f"mean rate over {_duration_text(r.duration_s)}"
+
+
+def group_title(r: RunResult) -> str:
+    """A group's short title: its station set, and its id where the set is not enough."""
+    group = r.group or r.stations
+    extra = "" if group == r.stations else f" (scenario {group[len(r.stations) + 1:]})"
+    return f"{r.stations} stations{extra}"
+
+
+def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
+    """The scenario a run was scored on, in one line: the headline fields, then every other
+    field that differs from the default, then the station list's hash."""
+    sc = r.scenario
+    stations = sc.get("stations", r.stations)
+    count = "" if n_stations is None else f"{n_stations} "
+    n_sat = "unknown number of" if r.n_satellites is None else str(r.n_satellites)
+    parts = [
+        f"{count}stations '{stations}'",
+        f"{_duration_text(float(sc['duration_s']))} at {sc['step_s']:g} s steps",
+        f"{sc['altitude_km']:g} km altitude",
+        f"{n_sat} satellites",
+        f"min elevation {sc['min_elevation_deg']:g} deg",
+        f"scheduler {sc['scheduler']}",
+    ]
+    default = _default_scenario()
+    others = [
+        f"{k} = {v!r}" if isinstance(v, str) else f"{k} = {v}"
+        for k, v in sorted(sc.items())
+        if k not in _SCENARIO_HEADLINE and default.get(k, object()) != v
+    ]
+    text = ", ".join(parts)
+    if others:
+        text += "; " + ", ".join(others)
+    return f"{text}; station list sha256 {r.stations_sha256[:12]}"
 
 
 # --- figure data ----------------------------------------------------------------------------------
@@ -200,13 +336,15 @@ class BarSeries:
 
 @dataclass(frozen=True)
 class BarChart:
-    """A grouped bar chart: ``groups`` on the x axis, one bar per series in each group."""
+    """A grouped bar chart: ``groups`` on the x axis, one bar per series in each group; ``note``
+    is a caveat printed on the figure under its title."""
 
     title: str
     xlabel: str
     ylabel: str
     groups: list[str]
     series: list[BarSeries]
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -266,31 +404,58 @@ def _stats(values: list[float]) -> tuple[float | None, float | None, float | Non
     return max(values), float(np.mean(values)), min(values), max(values)
 
 
-def _bests(results: list[RunResult], method: str, stations: str, orbits: int) -> list[float]:
+def _bests(results: list[RunResult], method: str, group: str, orbits: int) -> list[float]:
     """Best rates of the matching runs (one per seed), runs with no feasible point left out."""
     return [
         r.best_rate_epr_per_s
-        for r in results
-        if r.method == method
-        and r.stations == stations
-        and r.orbits == orbits
-        and r.best_rate_epr_per_s is not None
+        for r in _of_group(results, group)
+        if r.method == method and r.orbits == orbits and r.best_rate_epr_per_s is not None
     ]
 
 
+def _coarse_steps(results: list[RunResult]) -> list[float]:
+    """Brute-force grid steps coarser than the published 1 deg, sorted."""
+    return sorted(
+        {r.step_deg for r in results
+         if r.step_deg is not None and r.step_deg > PUBLISHED_BRUTE_FORCE_STEP_DEG}
+    )
+
+
+def baseline_label(method: str, results: list[RunResult]) -> str:
+    """A baseline's legend label; a brute-force sweep coarser than 1 deg says its grid."""
+    if method == REFERENCE:
+        return "reference design (baseline)"
+    steps = _coarse_steps([r for r in results if r.method == method])
+    if steps:
+        return f"{method} (baseline, {steps[-1]:g} deg grid)"
+    return f"{method} (baseline)"
+
+
+def coarse_grid_note(results: list[RunResult]) -> str:
+    """The figure caveat for a brute-force sweep coarser than 1 deg, empty if there is none."""
+    steps = _coarse_steps(results)
+    if not steps:
+        return ""
+    return (
+        f"brute force swept a {steps[-1]:g} deg grid, coarser than the published "
+        f"{PUBLISHED_BRUTE_FORCE_STEP_DEG:g} deg: it is a weaker baseline, so search looks "
+        "better against it than it is"
+    )
+
+
 def _rate_series(
-    results: list[RunResult], stations_per_group: list[str], orbits_per_group: list[int]
+    results: list[RunResult], group_per_bar: list[str], orbits_per_bar: list[int]
 ) -> list[BarSeries]:
     """Rate bars (best over seeds, mean and min-max across seeds) for each method and baseline."""
     series = []
     for method in _methods(results) + [b for b in BASELINES if any(r.method == b for r in results)]:
-        cols = [_bests(results, method, s, d) for s, d in zip(stations_per_group, orbits_per_group)]
+        cols = [_bests(results, method, g, d) for g, d in zip(group_per_bar, orbits_per_bar)]
         if not any(cols):
             continue
         stats = [_stats(c) for c in cols]
         series.append(
             BarSeries(
-                label=_BASELINE_LABELS.get(method, method),
+                label=baseline_label(method, results) if method in BASELINES else method,
                 values=[s[0] for s in stats],
                 mean=[s[1] for s in stats],
                 low=[s[2] for s in stats],
@@ -302,25 +467,28 @@ def _rate_series(
 
 
 def rate_by_method(results: list[RunResult]) -> dict[str, BarChart]:
-    """Figure 1: the best rate by D and method, one chart per station set, baselines beside.
+    """Figure 1: the best rate by D and method, one chart per scenario group, baselines beside.
 
     Each bar is the best over seeds; its marker is the mean across seeds with min-max whiskers.
+    The title says "day-average" only of a full-day scenario.
 
     Args:
         results: the store's runs (:func:`load_results`).
 
     Returns:
-        ``{station_set: chart}``; groups are the D values, series the methods then the baselines.
+        ``{group: chart}``; groups are the D values, series the methods then the baselines.
     """
     charts = {}
-    for stations in _station_sets(results):
-        orbits = _orbit_counts([r for r in results if r.stations == stations])
-        charts[stations] = BarChart(
-            title=f"Best day-average rate by D and method: {stations} stations",
+    for group in _groups(results):
+        mine = _of_group(results, group)
+        orbits = _orbit_counts(mine)
+        charts[group] = BarChart(
+            title=f"Best {rate_phrase(mine[0])} by D and method: {group_title(mine[0])}",
             xlabel="orbital planes D",
             ylabel=_RATE_LABEL,
             groups=[f"D = {d}" for d in orbits],
-            series=_rate_series(results, [stations] * len(orbits), orbits),
+            series=_rate_series(mine, [group] * len(orbits), orbits),
+            note=coarse_grid_note(mine),
         )
     return charts
 
@@ -337,7 +505,7 @@ def _mean_curve(curves: list[list[float]]) -> tuple[list[float], list[float], li
 
 
 def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
-    """Figure 2: best-so-far rate versus simulator calls, one chart per (D, station set).
+    """Figure 2: best-so-far rate versus simulator calls, one chart per (D, scenario group).
 
     One line per method: the mean across seeds, with a min-max band when there is more than one
     seed. The baselines' best rates are horizontal references.
@@ -346,12 +514,13 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
         results: the store's runs.
 
     Returns:
-        ``{(D, station_set): chart}``, only for cells with an optimiser run that made a call.
+        ``{(D, group): chart}``, only for cells with an optimiser run that made a call.
     """
     charts = {}
-    for stations in _station_sets(results):
-        for d in _orbit_counts([r for r in results if r.stations == stations]):
-            cell = [r for r in results if r.stations == stations and r.orbits == d]
+    for group in _groups(results):
+        mine = _of_group(results, group)
+        for d in _orbit_counts(mine):
+            cell = [r for r in mine if r.orbits == d]
             lines = []
             for method in _methods(cell):
                 curves = [
@@ -377,14 +546,14 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
             if not lines:
                 continue
             refs = [
-                (_BASELINE_LABELS[r.method], r.best_rate_epr_per_s)
+                (baseline_label(r.method, mine), r.best_rate_epr_per_s)
                 for r in cell
                 if r.is_baseline and r.best_rate_epr_per_s is not None
             ]
-            charts[(d, stations)] = LineChart(
-                title=f"Best-so-far rate vs simulator calls: D = {d}, {stations} stations",
+            charts[(d, group)] = LineChart(
+                title=f"Best-so-far rate vs simulator calls: D = {d}, {group_title(cell[0])}",
                 xlabel="simulator calls",
-                ylabel="best-so-far rate (EPR pairs/s)",
+                ylabel=f"best-so-far {rate_phrase(cell[0])} (EPR pairs/s)",
                 lines=lines,
                 references=refs,
             )
@@ -392,17 +561,18 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
 
 
 def five_orbit_comparison(results: list[RunResult]) -> BarChart:
-    """Figure 3: methods compared across station sets at D = 5.
+    """Figure 3: methods compared across scenario groups at D = 5, each group's bars its own.
 
-    If no run has D = 5, the largest D present is shown and the title says so.
+    If no search or naive baseline has D = 5, the largest D present is shown and the title says
+    so (the reference design alone, always D = 5, does not decide).
 
     Args:
         results: the store's runs.
 
     Returns:
-        A chart whose groups are the station sets and whose series are methods and baselines.
+        A chart whose groups are the scenario groups and whose series are methods and baselines.
     """
-    present = _orbit_counts(results)
+    present = _orbit_counts([r for r in results if r.method != REFERENCE]) or _orbit_counts(results)
     if COMPARISON_ORBITS in present:
         d, title = COMPARISON_ORBITS, f"Methods across station sets at D = {COMPARISON_ORBITS}"
     else:
@@ -411,13 +581,14 @@ def five_orbit_comparison(results: list[RunResult]) -> BarChart:
             f"Methods across station sets at D = {d} "
             f"(no D = {COMPARISON_ORBITS} runs; largest D shown)"
         )
-    sets = _station_sets(results)
+    groups = _groups(results)
     return BarChart(
         title=title,
-        xlabel="station set",
+        xlabel="scenario group",
         ylabel=_RATE_LABEL,
-        groups=sets,
-        series=_rate_series(results, sets, [d] * len(sets)),
+        groups=groups,
+        series=_rate_series(results, groups, [d] * len(groups)),
+        note=coarse_grid_note(results),
     )
 
 
@@ -430,11 +601,11 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
         results: the store's runs.
 
     Returns:
-        ``{station_set: chart}`` with the D values as groups and one series per method.
+        ``{group: chart}`` with the D values as groups and one series per method.
     """
     charts = {}
-    for stations in _station_sets(results):
-        opt = [r for r in results if r.stations == stations and not r.is_baseline]
+    for group in _groups(results):
+        opt = [r for r in _of_group(results, group) if not r.is_baseline]
         orbits = _orbit_counts(opt)
         series = []
         for method in _methods(opt):
@@ -457,8 +628,8 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
                 )
             )
         if series:
-            charts[stations] = BarChart(
-                title=f"Simulator call that first reached the final best: {stations} stations",
+            charts[group] = BarChart(
+                title=f"Simulator call that first reached the final best: {group_title(opt[0])}",
                 xlabel="orbital planes D",
                 ylabel="first call of the final best",
                 groups=[f"D = {d}" for d in orbits],
@@ -468,13 +639,13 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
 
 
 def station_maps(station_lists: dict[str, list[dict]]) -> dict[str, MapData]:
-    """Figure 5a: each station set on the world map.
+    """Figure 5a: each scenario group's station set on the world map.
 
     Args:
-        station_lists: ``{station_set: [{"name", "lat_deg", "lon_deg", ...}, ...]}``.
+        station_lists: ``{group: [{"name", "lat_deg", "lon_deg", ...}, ...]}``.
 
     Returns:
-        ``{station_set: map}``.
+        ``{group: map}``.
     """
     return {
         name: MapData(
@@ -546,12 +717,12 @@ def _break_at_antimeridian(
 
 
 def best_optimizer_runs(results: list[RunResult]) -> dict[tuple[str, int], RunResult]:
-    """The optimiser run with the highest best rate per (station set, D)."""
+    """The optimiser run with the highest best rate per (scenario group, D)."""
     best: dict[tuple[str, int], RunResult] = {}
     for r in results:
         if r.is_baseline or r.best_rate_epr_per_s is None:
             continue
-        key = (r.stations, r.orbits)
+        key = (r.group or r.stations, r.orbits)
         if key not in best or r.best_rate_epr_per_s > best[key].best_rate_epr_per_s:
             best[key] = r
     return dict(sorted(best.items()))
@@ -560,21 +731,21 @@ def best_optimizer_runs(results: list[RunResult]) -> dict[tuple[str, int], RunRe
 def track_maps(
     results: list[RunResult], station_lists: dict[str, list[dict]]
 ) -> dict[tuple[str, int], MapData]:
-    """Figure 5b: ground tracks of the best constellation of each (station set, D).
+    """Figure 5b: ground tracks of the best constellation of each (scenario group, D).
 
     Args:
         results: the store's runs.
-        station_lists: the station sets, drawn faintly under the tracks.
+        station_lists: each group's stations, drawn faintly under the tracks.
 
     Returns:
-        ``{(station_set, D): map}``, one colour (track) per plane.
+        ``{(group, D): map}``, one colour (track) per plane.
     """
     maps = {}
-    for (stations, d), r in best_optimizer_runs(results).items():
-        recs = station_lists.get(stations, [])
-        maps[(stations, d)] = MapData(
+    for (group, d), r in best_optimizer_runs(results).items():
+        recs = station_lists.get(group, [])
+        maps[(group, d)] = MapData(
             title=(
-                f"Best constellation, D = {d}, {stations} stations: "
+                f"Best constellation, D = {d}, {group_title(r)}: "
                 f"{r.best_rate_epr_per_s:.4g} EPR pairs/s ({r.method}, seed {r.seed})"
             ),
             station_lon_deg=[float(s["lon_deg"]) for s in recs],
@@ -584,15 +755,258 @@ def track_maps(
     return maps
 
 
+# --- the recommendation -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Recommendation:
+    """The constellation to fly for one scenario group, with what it rests on.
+
+    Attributes:
+        group: the scenario group's id.
+        title: the group's short title (its station set).
+        scenario: the scenario the design was scored on, in one line.
+        best: the run holding the group's best stored design (searches and baselines alike;
+            on a tie a search wins, then table order), None if no run has a feasible design.
+        reference: the group's reference-design run, None if the store has none.
+        best_baseline: the naive baseline run (equispaced, brute-force) with the highest rate.
+        caveats: what limits the recommendation, one sentence each.
+    """
+
+    group: str
+    title: str
+    scenario: str
+    best: RunResult | None
+    reference: RunResult | None
+    best_baseline: RunResult | None
+    caveats: list[str]
+
+    @property
+    def gain_over_reference(self) -> float | None:
+        """best / reference - 1, None if either is missing."""
+        return _gain(self.best, self.reference)
+
+    @property
+    def gain_over_best_baseline(self) -> float | None:
+        """best / best naive baseline - 1, None if either is missing."""
+        return _gain(self.best, self.best_baseline)
+
+
+def _gain(a: RunResult | None, b: RunResult | None) -> float | None:
+    if a is None or b is None or a.best_rate_epr_per_s is None or not b.best_rate_epr_per_s:
+        return None
+    return a.best_rate_epr_per_s / b.best_rate_epr_per_s - 1.0
+
+
+def _top(runs: list[RunResult]) -> RunResult | None:
+    """The run with the highest best rate; a search before a baseline on a tie, then order."""
+    rated = [r for r in runs if r.best_rate_epr_per_s is not None]
+    if not rated:
+        return None
+    return min(rated, key=lambda r: (-r.best_rate_epr_per_s, r.is_baseline, rated.index(r)))
+
+
+def degenerate_caveat(counts: list[int]) -> str:
+    """The caveat for a design with planes of 0 or 1 satellites, empty if it has none.
+
+    Args:
+        counts: ``(D,)`` satellites per plane.
+    """
+    empty = sum(1 for c in counts if c == 0)
+    single = sum(1 for c in counts if c == 1)
+    if not empty and not single:
+        return ""
+    parts = []
+    if empty:
+        parts.append(f"{empty} {'is' if empty == 1 else 'are'} empty")
+    if single:
+        parts.append(f"{single} {'holds' if single == 1 else 'hold'} a single satellite")
+    real = len(counts) - empty
+    text = f"degenerate design: of its D = {len(counts)} planes, {' and '.join(parts)}"
+    if empty:
+        text += f"; it is really a D = {real} design"
+    if single:
+        full = real - single
+        lone = "satellite" if single == 1 else "satellites"
+        text += (
+            f"{',' if empty else ';'} a D = {full} constellation with {single} lone {lone}"
+            if full
+            else "; it has no plane of two or more satellites"
+        )
+    return text
+
+
+def _monotone_caveats(mine: list[RunResult]) -> list[str]:
+    # A D-plane design space holds every smaller D's designs (planes may be left empty), so a
+    # higher D whose best is below a lower D's is a search that fell short.
+    best_by_d = {}
+    for r in mine:
+        if r.method == REFERENCE or r.best_rate_epr_per_s is None:
+            continue
+        if r.orbits not in best_by_d or r.best_rate_epr_per_s > best_by_d[r.orbits].best_rate_epr_per_s:
+            best_by_d[r.orbits] = r
+    out = []
+    ds = sorted(best_by_d)
+    for i, hi in enumerate(ds):
+        lower = [best_by_d[lo] for lo in ds[:i]]
+        top = _top(lower)
+        if top is not None and top.best_rate_epr_per_s > best_by_d[hi].best_rate_epr_per_s:
+            out.append(
+                f"the best at D = {hi} ({best_by_d[hi].best_rate_epr_per_s:.6g} EPR pairs/s, "
+                f"{best_by_d[hi].method}) is below the best at D = {top.orbits} "
+                f"({top.best_rate_epr_per_s:.6g}, {top.method}), although D = {hi} can hold "
+                f"every D = {top.orbits} design: the D = {hi} search fell short"
+            )
+    return out
+
+
+def _caveats(best: RunResult | None, mine: list[RunResult]) -> list[str]:
+    out = []
+    searches = [r for r in mine if not r.is_baseline]
+    if searches and len({r.seed for r in searches}) == 1:
+        out.append(
+            "one seed only: a search's result varies with its seed, and the spread is unknown "
+            "(run more seeds, e.g. --seeds 3)"
+        )
+    short = sorted({r.iterations for r in searches if r.iterations < PUBLISHED_BUDGET})
+    if short:
+        span = f"{short[0]}" if len(short) == 1 else f"{short[0]} to {short[-1]}"
+        out.append(
+            f"budget below the published {PUBLISHED_BUDGET}: searches ran {span} iterations"
+        )
+    note = coarse_grid_note(mine)
+    if note:
+        out.append(note)
+    if best is not None:
+        degenerate = degenerate_caveat(best.best_counts)
+        if degenerate:
+            out.append(degenerate)
+    out += _monotone_caveats(mine)
+    if best is not None and best.is_baseline:
+        out.append(f"no search beat the {best.method} baseline: the best design is a baseline's")
+    if mine and not is_full_day(mine[0]):
+        out.append(
+            f"the scenario simulates {_duration_text(mine[0].duration_s)}, not a full day: "
+            "the rate is a mean over that span, not a day-average"
+        )
+    return out
+
+
+def recommendations(
+    results: list[RunResult], station_lists: dict[str, list[dict]] | None = None
+) -> list[Recommendation]:
+    """The recommended constellation of every scenario group, in group order.
+
+    Args:
+        results: the store's runs (:func:`load_results`).
+        station_lists: each group's stations (for the station count in the scenario line).
+    """
+    out = []
+    for group in _groups(results):
+        mine = _of_group(results, group)
+        best = _top(mine)
+        ref = _top([r for r in mine if r.method == REFERENCE])
+        base = _top([r for r in mine if r.method in NAIVE_BASELINES])
+        recs = (station_lists or {}).get(group)
+        out.append(
+            Recommendation(
+                group=group,
+                title=group_title(mine[0]),
+                scenario=scenario_text(mine[0], None if recs is None else len(recs)),
+                best=best,
+                reference=ref,
+                best_baseline=base,
+                caveats=_caveats(best, mine),
+            )
+        )
+    return out
+
+
+def design_text(inclinations_deg, counts) -> str:
+    """``D = 3: 53.00 deg x 40, ...`` (every plane, empty ones included, RAAN 0)."""
+    planes = ", ".join(f"{i:.2f} deg x {c}" for i, c in zip(inclinations_deg, counts))
+    return f"D = {len(counts)}: {planes} (RAAN 0)"
+
+
+def _pct(gain: float) -> str:
+    return f"{100.0 * gain:+.1f}%"
+
+
+def _reference_design_text(n_satellites: int | None) -> str:
+    if n_satellites is None:
+        return "the reference design (30, 60, 90, 120, 150 deg)"
+    (label, d), = reference_trials(n_satellites)
+    return f"the reference design ({', '.join(f'{i:g}' for i in d.inclinations_deg)} deg, {label})"
+
+
+def _reference_gain_text(rec: Recommendation, b: RunResult) -> str:
+    ref_name = _reference_design_text(b.n_satellites)
+    if rec.reference is None:
+        return (
+            f"not available: the store holds no run of {ref_name} for this scenario "
+            "(a study stores one)"
+        )
+    if rec.gain_over_reference is None:
+        return f"{ref_name} has no positive rate"
+    rate = rec.reference.best_rate_epr_per_s
+    return f"{_pct(rec.gain_over_reference)} over {ref_name} at {rate:.6g} EPR pairs/s"
+
+
+def _baseline_gain_text(rec: Recommendation, b: RunResult) -> str:
+    base = rec.best_baseline
+    if base is None:
+        return "no equispaced or brute-force run stored"
+    if base is b:
+        return "none: this is the best baseline"
+    if rec.gain_over_best_baseline is None:
+        return f"{base.method} has no positive rate"
+    design = design_text(base.best_inclinations_deg, base.best_counts)
+    return (
+        f"{_pct(rec.gain_over_best_baseline)} over {base.method} ({design}) at "
+        f"{base.best_rate_epr_per_s:.6g} EPR pairs/s"
+    )
+
+
+def recommendation_items(rec: Recommendation, store_name: str = STORE_FILE) -> list[tuple[str, str]]:
+    """The recommendation as ``[(label, text), ...]`` lines, shared by the Markdown and HTML pages."""
+    b = rec.best
+    if b is None:
+        return [("scored on", rec.scenario), ("design", "no run of this scenario holds a feasible design")]
+    it = b.best
+    fid = "not stored" if it is None or it.mean_fidelity is None else f"{it.mean_fidelity:.5f}"
+    cov = "not stored" if it is None or it.coverage is None else f"{100.0 * it.coverage:.1f}% of samples"
+    pairs = (
+        "not stored (the run store keeps rate, fidelity and coverage per simulation; "
+        "simulate the exported design to see it)"
+    )
+    items = [
+        ("design", design_text(b.best_inclinations_deg, b.best_counts)),
+        ("rate", f"{b.best_rate_epr_per_s:.6g} EPR pairs/s ({rate_phrase(b)})"),
+        ("mean fidelity", fid),
+        ("coverage", cov),
+        ("pairs served", pairs),
+        ("gain over the reference", _reference_gain_text(rec, b)),
+        ("gain over the best baseline", _baseline_gain_text(rec, b)),
+    ]
+    found = f"{b.method}, seed {b.seed}, iteration {b.first_iteration_of_best}"
+    if b.first_call_of_best is not None:
+        found += f" (simulator call {b.first_call_of_best})"
+    items.append(("found by", f"{found} of run {b.name}"))
+    items.append(("scored on", rec.scenario))
+    items.append(("export", f"qsatnet runs --store {store_name} --run {b.name} --export best.toml"))
+    return items
+
+
 # --- table ----------------------------------------------------------------------------------------
 TABLE_COLUMNS = (
     "method",
     "stations",
+    "scenario",
     "D",
     "seed",
     "best_rate_epr_per_s",
     "inclinations_deg",
     "counts",
+    "mean_fidelity",
+    "coverage",
     "iterations",
     "simulator_calls",
     "first_call_of_best",
@@ -604,20 +1018,21 @@ TABLE_COLUMNS = (
 def table_rows(results: list[RunResult]) -> list[dict[str, str]]:
     """One row per run (cell) with the :data:`TABLE_COLUMNS`, formatted as text."""
 
-    def opt(v):
-        return "" if v is None else str(v)
+    def opt(v, fmt="{}"):
+        return "" if v is None else fmt.format(v)
 
     return [
         {
             "method": r.method,
             "stations": r.stations,
+            "scenario": r.group or r.stations,
             "D": str(r.orbits),
             "seed": str(r.seed),
-            "best_rate_epr_per_s": ""
-            if r.best_rate_epr_per_s is None
-            else f"{r.best_rate_epr_per_s:.6g}",
+            "best_rate_epr_per_s": opt(r.best_rate_epr_per_s, "{:.6g}"),
             "inclinations_deg": " ".join(f"{i:.2f}" for i in r.best_inclinations_deg),
             "counts": " ".join(str(c) for c in r.best_counts),
+            "mean_fidelity": opt(r.best and r.best.mean_fidelity, "{:.5f}"),
+            "coverage": opt(r.best and r.best.coverage, "{:.4f}"),
             "iterations": str(r.iterations),
             "simulator_calls": str(r.simulator_calls),
             "first_call_of_best": opt(r.first_call_of_best),
@@ -679,7 +1094,7 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
     ax.set_xticks(range(len(chart.groups)), chart.groups)
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
-    ax.set_title(chart.title, fontsize=10)
+    ax.set_title(chart.title + (f"\nNote: {chart.note}" if chart.note else ""), fontsize=9 if chart.note else 10)
     _legend_outside(ax)
     return _save(fig, path)
 
@@ -774,10 +1189,12 @@ def _slug(text: str) -> str:
 def write_report(out_dir: str | Path) -> ReportFiles:
     """Draw every figure and table of the study from ``out_dir/runs.sqlite``, without simulating.
 
-    Writes into ``out_dir``: ``rate_by_method_<set>.png``, ``convergence_D<D>_<set>.png``,
-    ``five_orbits.png``, ``first_call_of_best_<set>.png``, ``stations_<set>.png``,
-    ``tracks_D<D>_<set>.png``, ``summary.csv``, ``report.md`` and ``index.html`` (a
-    self-contained page linking the PNGs by relative path).
+    Writes into ``out_dir``, per scenario group ``<g>`` (the station set's name unless two
+    groups share it): ``rate_by_method_<g>.png``, ``convergence_D<D>_<g>.png``,
+    ``first_call_of_best_<g>.png``, ``stations_<g>.png``, ``tracks_D<D>_<g>.png``; and
+    ``five_orbits.png``, ``summary.csv``, ``report.md`` and ``index.html`` (a self-contained page
+    linking the PNGs by relative path). Both pages open with the recommended constellation of
+    each group.
 
     Args:
         out_dir: the study directory holding ``runs.sqlite``.
@@ -800,22 +1217,35 @@ def write_report(out_dir: str | Path) -> ReportFiles:
         )
 
     figures: list[tuple[str, Path]] = []
+    # Figures per scenario group, in page order; None holds those across groups.
+    by_group: dict[str | None, list[tuple[str, Path]]] = {g: [] for g in _groups(results)}
+    by_group[None] = []
 
-    def add(title: str, draw, data, name: str) -> None:
+    def add(group: str | None, title: str, draw, data, name: str) -> None:
         figures.append((title, draw(data, out / name)))
+        by_group[group].append(figures[-1])
 
-    for s, chart in rate_by_method(results).items():
-        add(chart.title, draw_bars, chart, f"rate_by_method_{_slug(s)}.png")
-    for (d, s), chart in convergence(results).items():
-        add(chart.title, draw_lines, chart, f"convergence_D{d}_{_slug(s)}.png")
+    rates = rate_by_method(results)
+    lines = convergence(results)
+    firsts = first_call_of_best(results)
+    maps = station_maps(station_lists)
+    tracks = track_maps(results, station_lists)
+    for g in _groups(results):
+        slug = _slug(g)
+        if g in rates:
+            add(g, rates[g].title, draw_bars, rates[g], f"rate_by_method_{slug}.png")
+        for (d, gg), chart in lines.items():
+            if gg == g:
+                add(g, chart.title, draw_lines, chart, f"convergence_D{d}_{slug}.png")
+        if g in firsts:
+            add(g, firsts[g].title, draw_bars, firsts[g], f"first_call_of_best_{slug}.png")
+        if g in maps:
+            add(g, maps[g].title, draw_map, maps[g], f"stations_{slug}.png")
+        for (gg, d), m in tracks.items():
+            if gg == g:
+                add(g, m.title, draw_map, m, f"tracks_D{d}_{slug}.png")
     chart = five_orbit_comparison(results)
-    add(chart.title, draw_bars, chart, "five_orbits.png")
-    for s, chart in first_call_of_best(results).items():
-        add(chart.title, draw_bars, chart, f"first_call_of_best_{_slug(s)}.png")
-    for s, m in station_maps(station_lists).items():
-        add(m.title, draw_map, m, f"stations_{_slug(s)}.png")
-    for (s, d), m in track_maps(results, station_lists).items():
-        add(m.title, draw_map, m, f"tracks_D{d}_{_slug(s)}.png")
+    add(None, chart.title, draw_bars, chart, "five_orbits.png")
 
     rows = table_rows(results)
     summary_csv = out / "summary.csv"
@@ -825,21 +1255,26 @@ def write_report(out_dir: str | Path) -> ReportFiles:
     writer.writerows(rows)
     summary_csv.write_text(buf.getvalue(), encoding="utf-8")
 
+    notes = {c.title: c.note for c in [*rates.values(), chart] if c.note}
+    doc = _document(results, station_lists, by_group, notes, rows, store_path)
     report_md = out / "report.md"
-    report_md.write_text(_markdown(figures, rows, results), encoding="utf-8")
+    report_md.write_text(_markdown(doc), encoding="utf-8")
     index_html = out / "index.html"
-    index_html.write_text(_html(figures, rows, results), encoding="utf-8")
+    index_html.write_text(_html(doc), encoding="utf-8")
     return ReportFiles(figures, summary_csv, report_md, index_html)
 
 
 _HEADINGS = {
     "method": "method",
     "stations": "stations",
+    "scenario": "scenario",
     "D": "D",
     "seed": "seed",
     "best_rate_epr_per_s": "best rate (EPR/s)",
     "inclinations_deg": "inclinations (deg)",
     "counts": "counts",
+    "mean_fidelity": "mean fidelity",
+    "coverage": "coverage",
     "iterations": "iterations",
     "simulator_calls": "simulator calls",
     "first_call_of_best": "first call of best",
@@ -850,39 +1285,81 @@ _HEADINGS = {
 _NOTE = (
     "Calls and iterations count from 1. A simulator call is a feasible iteration whose design "
     "had not been simulated earlier in the run; penalised and cached iterations count as "
-    "iterations only."
+    "iterations only. Runs are compared only within their scenario group."
 )
-
-
-def _baseline_trials(results: list[RunResult]) -> list[tuple[str, list[tuple[str, float | None]]]]:
-    # Brute force has 180 trials: the table keeps only the equispaced readings, the figures the best.
-    return [(r.name, r.trials) for r in results if r.method == "equispaced" and r.trials]
 
 
 def _fmt_rate(v: float | None) -> str:
     return "infeasible" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.6g}"
 
 
-def _markdown(figures, rows, results) -> str:
-    lines = ["# qsatnet study report", "", f"{len(rows)} runs. {_NOTE}", ""]
-    for title, path in figures:
-        lines += [f"## {title}", "", f"![{title}]({path.name})", ""]
-    lines += [
-        "## All runs",
-        "",
-        "| " + " | ".join(_HEADINGS[c] for c in TABLE_COLUMNS) + " |",
-        "|" + "|".join("---" for _ in TABLE_COLUMNS) + "|",
+# A page is a list of blocks, rendered alike to Markdown and HTML:
+# ("h1" | "h2" | "h3" | "p", text), ("items", [(label, text)]), ("list", [text]),
+# ("img", title, file name), ("table", rows).
+def _document(results, station_lists, by_group, notes, rows, store_path) -> list[tuple]:
+    groups = _groups(results)
+    doc: list[tuple] = [
+        ("h1", "qsatnet study report"),
+        ("p", f"{len(rows)} runs in {len(groups)} scenario group{'s' * (len(groups) != 1)}. {_NOTE}"),
+        ("h2", "Recommended constellation"),
     ]
-    lines += ["| " + " | ".join(r[c] for c in TABLE_COLUMNS) + " |" for r in rows]
-    trials = _baseline_trials(results)
-    if trials:
-        lines += ["", "## Equispaced baseline trials", ""]
-        for name, ts in trials:
-            lines.append(f"- {name}: " + ", ".join(f"{lab} {_fmt_rate(v)}" for lab, v in ts))
-    return "\n".join(lines) + "\n"
+    for rec in recommendations(results, station_lists):
+        doc += [("h3", rec.title), ("items", recommendation_items(rec, str(store_path)))]
+        if rec.caveats:
+            doc += [("p", "Caveats:"), ("list", rec.caveats)]
+    for g in groups:
+        mine = _of_group(results, g)
+        recs = station_lists.get(g)
+        doc += [
+            ("h2", f"Scenario: {group_title(mine[0])}"),
+            ("p", f"Scored on: {scenario_text(mine[0], None if recs is None else len(recs))}."),
+        ]
+        for title, path in by_group[g]:
+            doc += [("h3", title), ("img", title, path.name)]
+            if title in notes:
+                doc.append(("p", f"Note: {notes[title]}."))
+        doc += [("h3", f"All runs: {group_title(mine[0])}"),
+                ("table", [r for r in rows if r["scenario"] == g])]
+        trials = [(r.name, r.trials) for r in mine if r.method == "equispaced" and r.trials]
+        if trials:
+            # Brute force has 180 trials: the page keeps the equispaced readings, figures the best.
+            doc += [("h3", "Equispaced baseline trials"),
+                    ("list", [f"{name}: " + ", ".join(f"{lab} {_fmt_rate(v)}" for lab, v in ts)
+                              for name, ts in trials])]
+    doc += [("h2", "Across scenario groups")]
+    for title, path in by_group[None]:
+        doc += [("h3", title), ("img", title, path.name)]
+        if title in notes:
+            doc.append(("p", f"Note: {notes[title]}."))
+    return doc
 
 
-def _html(figures, rows, results) -> str:
+def _markdown(doc: list[tuple]) -> str:
+    lines: list[str] = []
+    marks = {"h1": "#", "h2": "##", "h3": "###"}
+    for block in doc:
+        kind = block[0]
+        if kind in marks:
+            lines += [f"{marks[kind]} {block[1]}", ""]
+        elif kind == "p":
+            lines += [block[1], ""]
+        elif kind == "items":
+            lines += [f"- **{label}**: {text}" for label, text in block[1]] + [""]
+        elif kind == "list":
+            lines += [f"- {text}" for text in block[1]] + [""]
+        elif kind == "img":
+            lines += [f"![{block[1]}]({block[2]})", ""]
+        elif kind == "table":
+            lines += [
+                "| " + " | ".join(_HEADINGS[c] for c in TABLE_COLUMNS) + " |",
+                "|" + "|".join("---" for _ in TABLE_COLUMNS) + "|",
+            ]
+            lines += ["| " + " | ".join(r[c] for c in TABLE_COLUMNS) + " |" for r in block[1]]
+            lines.append("")
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _html(doc: list[tuple]) -> str:
     e = html.escape
     parts = [
         "<!DOCTYPE html>",
@@ -899,27 +1376,28 @@ def _html(figures, rows, results) -> str:
         ),
         "</head>",
         "<body>",
-        "<h1>qsatnet study report</h1>",
-        f"<p>{len(rows)} runs. {e(_NOTE)}</p>",
     ]
-    for title, path in figures:
-        parts += [f"<h2>{e(title)}</h2>", f'<img src="{e(path.name)}" alt="{e(title)}">']
-    parts += [
-        "<h2>All runs</h2>",
-        "<table>",
-        "<tr>" + "".join(f"<th>{e(_HEADINGS[c])}</th>" for c in TABLE_COLUMNS) + "</tr>",
-    ]
-    parts += [
-        "<tr>" + "".join(f"<td>{e(r[c])}</td>" for c in TABLE_COLUMNS) + "</tr>" for r in rows
-    ]
-    parts.append("</table>")
-    trials = _baseline_trials(results)
-    if trials:
-        parts += ["<h2>Equispaced baseline trials</h2>", "<ul>"]
-        parts += [
-            f"<li>{e(name)}: " + e(", ".join(f"{lab} {_fmt_rate(v)}" for lab, v in ts)) + "</li>"
-            for name, ts in trials
-        ]
-        parts.append("</ul>")
+    for block in doc:
+        kind = block[0]
+        if kind in ("h1", "h2", "h3", "p"):
+            parts.append(f"<{kind}>{e(block[1])}</{kind}>")
+        elif kind == "items":
+            parts += ["<ul>"] + [
+                f"<li><b>{e(label)}</b>: {e(text)}</li>" for label, text in block[1]
+            ] + ["</ul>"]
+        elif kind == "list":
+            parts += ["<ul>"] + [f"<li>{e(text)}</li>" for text in block[1]] + ["</ul>"]
+        elif kind == "img":
+            parts.append(f'<img src="{e(block[2])}" alt="{e(block[1])}">')
+        elif kind == "table":
+            parts += [
+                "<table>",
+                "<tr>" + "".join(f"<th>{e(_HEADINGS[c])}</th>" for c in TABLE_COLUMNS) + "</tr>",
+            ]
+            parts += [
+                "<tr>" + "".join(f"<td>{e(r[c])}</td>" for c in TABLE_COLUMNS) + "</tr>"
+                for r in block[1]
+            ]
+            parts.append("</table>")
     parts += ["</body>", "</html>"]
     return "\n".join(parts) + "\n"

@@ -3,10 +3,15 @@
 Each cell is an ordinary resumable run in ``DIR/runs.sqlite`` (names as ``qsatnet optimize`` and
 ``qsatnet baseline`` give them), so an interrupted study continues cell by cell and evaluation by
 evaluation, and finished cells are read back without recomputing (SPEC.md s.9).
+
+Per station set, the study also stores the reference design (30, 60, 90, 120, 150 deg, N / 5
+satellites each: 5 x 20 in the reference scenario) as a one-trial ``reference`` run, so that the
+report can state every design's gain over it without simulating.
 """
 
 from __future__ import annotations
 
+import json
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -14,12 +19,29 @@ from pathlib import Path
 from typing import Callable
 
 from qsatnet.errors import QsatnetError
-from qsatnet.runs.driver import OptimizeConfig, RunSummary, baseline, optimize
+from qsatnet.runs.driver import (
+    OptimizeConfig,
+    RunSummary,
+    _scenario_identity,
+    baseline,
+    default_run_name,
+    optimize,
+    summarize,
+)
+from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
 from qsatnet.scenario import Scenario
-from qsatnet.search.baselines import EQUISPACED_READINGS, brute_force_trials
+from qsatnet.search.baselines import (
+    BASELINES,
+    REFERENCE,
+    REFERENCE_INCLINATIONS_DEG,
+    baseline_trials,
+    reference_trials,
+)
+from qsatnet.search.objective import simulate_design
 from qsatnet.search.optimizers import METHODS
 from qsatnet.simulation import scenario_stations
+from qsatnet.stations import Stations
 
 STATION_SETS = ("population", "random-land")
 ORBIT_COUNTS = (1, 2, 3, 5)
@@ -85,13 +107,24 @@ class Cell:
 
     @property
     def is_baseline(self) -> bool:
-        return self.method in ("brute-force", "equispaced")
+        return self.method in BASELINES
+
+    @property
+    def run(self) -> str:
+        """The cell's run name (as ``qsatnet optimize`` and ``qsatnet baseline`` name runs)."""
+        if self.method == "equispaced":
+            return f"equispaced-D{self.orbits}-{self.stations}"
+        if self.method in BASELINES:
+            return f"{self.method}-{self.stations}"
+        return default_run_name(self.method, self.orbits, self.stations, self.seed)
 
 
 def cells(config: StudyConfig) -> list[Cell]:
-    """The grid in run order: per station set, per D, the baseline then each method and seed."""
+    """The grid in run order: per station set the reference design, then per D the baseline and
+    each method and seed."""
     out = []
     for st in config.stations:
+        out.append(Cell(st, len(REFERENCE_INCLINATIONS_DEG), REFERENCE, 0))
         for d in config.orbits:
             out.append(Cell(st, d, "brute-force" if d == 1 else "equispaced", 0))
             for m in config.methods:
@@ -102,11 +135,109 @@ def cells(config: StudyConfig) -> list[Cell]:
 
 def cell_size(cell: Cell, config: StudyConfig) -> int:
     """Iterations of a cell (for the grid's progress display)."""
-    if cell.method == "brute-force":
-        return len(brute_force_trials(1, config.brute_force_step_deg))
-    if cell.method == "equispaced":
-        return len(EQUISPACED_READINGS)
+    if cell.is_baseline:
+        return len(baseline_trials(cell.method, cell.orbits, 1, config.brute_force_step_deg))
     return config.budget
+
+
+def reference_run(
+    scenario: Scenario,
+    store: RunStore,
+    run: str | None = None,
+    executor=None,
+    stations: Stations | None = None,
+) -> RunSummary:
+    """Run (or read back) the one-trial run of the reference design over a scenario.
+
+    The design is :func:`qsatnet.search.baselines.reference_trials` for the scenario's N; the
+    run is stored like a baseline (its simulation the moment it returns, then its iteration),
+    so an interrupted one resumes without simulating twice.
+
+    Args:
+        scenario: the scenario (its own orbits give N only).
+        store: the run store.
+        run: the run name (``reference-<stations>`` by default).
+        executor: where the simulation runs (serial by default).
+        stations: the scenario's stations, if already loaded.
+
+    Returns:
+        The run's summary.
+    """
+    stations = stations if stations is not None else scenario_stations(scenario)
+    executor = executor or SerialExecutor()
+    n_total = scenario.n_satellites
+    ((label, design),) = reference_trials(n_total)
+    name = run or f"{REFERENCE}-{scenario.stations}"
+    config = {"kind": REFERENCE, "scenario": _scenario_identity(scenario), "n_total": n_total}
+    store.open_run(name, REFERENCE, len(design.counts), scenario.stations, 0, 1, config,
+                   stations.to_records())
+    if store.iteration_count(name) == 0:
+        key = json.dumps(design.cache_key())
+        sim = store.simulations(name).get(key)
+        if sim is None:
+            ((_, outcome),) = list(
+                executor.map_unordered(simulate_design, [(scenario, stations, design)])
+            )
+            store.add_simulation(name, key, design.inclinations_deg, design.counts, outcome)
+            rate = outcome.rate_epr_per_s
+        else:
+            rate = sim["rate"]
+        row = {"iteration": 0, "x": list(design.inclinations_deg), "label": label,
+               "inclinations": list(design.inclinations_deg), "counts": list(design.counts),
+               "feasible": True, "cached": False, "rate": rate, "score": rate}
+        store.add_iterations(name, [row], None)
+    store.mark_finished(name)
+    return summarize(store, name)
+
+
+def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, stations: Stations,
+               config: StudyConfig) -> list[tuple[str, str]]:
+    """How a stored cell differs from this study's, as ``(what differs, remedy)`` pairs."""
+    out = []
+    old_sc, new_sc = stored.config.get("scenario", {}), _scenario_identity(sc)
+    fields = sorted(k for k in set(old_sc) | set(new_sc) if old_sc.get(k) != new_sc.get(k))
+    if fields:
+        out.append((f"scenario field {', '.join(fields)}", "another --out"))
+    if stored_stations != stations.to_records():
+        out.append((f"the content of station set '{cell.stations}'", "another --out"))
+    if cell.method == "brute-force":
+        old, new = stored.config.get("step_deg"), config.brute_force_step_deg
+        if old is not None and old != new:
+            flag = "--quick" if old == QUICK_BRUTE_FORCE_STEP_DEG else "the study without --quick"
+            out.append((f"a {old:g} deg brute-force sweep, not {new:g} deg", flag))
+    elif not cell.is_baseline:
+        old = stored.config.get("budget")
+        if old is not None and old != config.budget:
+            out.append((f"budget {old}, not {config.budget}", f"--budget {old}"))
+        old = stored.config.get("batch_size")
+        if old is not None and old != config.batch_size:
+            out.append((f"{old} points per optimiser step, not {config.batch_size}",
+                        f"--workers {old}"))
+    return out
+
+
+def _study_conflict(out: Path, cell: Cell, diffs: list[tuple[str, str]]) -> QsatnetError:
+    what = "; ".join(d for d, _ in diffs)
+    remedies = sorted({r for _, r in diffs if r != "another --out"})
+    keep = f"re-run with {' and '.join(remedies)} to continue it, or " if remedies else ""
+    return QsatnetError(
+        f"the study in '{out}' was made with another configuration (cell {cell.run}: {what}); "
+        f"{keep}give another --out DIR for this configuration"
+    )
+
+
+def _run_cell(cell: Cell, sc: Scenario, config: StudyConfig, store: RunStore, executor, tick,
+              stations: Stations) -> RunSummary:
+    if cell.method == REFERENCE:
+        return reference_run(sc, store, run=cell.run, executor=executor, stations=stations)
+    if cell.is_baseline:
+        return baseline(sc, cell.method, store, n_planes=cell.orbits,
+                        step_deg=config.brute_force_step_deg, run=cell.run,
+                        executor=executor, progress=tick, stations=stations)
+    cfg = OptimizeConfig(cell.method, cell.orbits, budget=config.budget,
+                         seed=cell.seed, batch_size=config.batch_size)
+    return optimize(sc, cfg, store, run=cell.run, executor=executor, progress=tick,
+                    stations=stations)
 
 
 def run_study(
@@ -156,14 +287,20 @@ def run_study(
                     progress(sum(done), total, label)
 
         with RunStore(out / "runs.sqlite") as store:
-            if cell.is_baseline:
-                s = baseline(sc, cell.method, store, n_planes=cell.orbits,
-                             step_deg=config.brute_force_step_deg, executor=executor,
-                             progress=tick, stations=stations)
-            else:
-                cfg = OptimizeConfig(cell.method, cell.orbits, budget=config.budget,
-                                     seed=cell.seed, batch_size=config.batch_size)
-                s = optimize(sc, cfg, store, executor=executor, progress=tick, stations=stations)
+            try:
+                stored = store.run(cell.run)
+            except QsatnetError:
+                stored = None
+            try:
+                s = _run_cell(cell, sc, config, store, executor, tick, stations)
+            except QsatnetError:
+                # A stored cell that refuses this study's configuration: say what the study
+                # itself can change (its flags or its folder), not the store's --run/--store.
+                diffs = [] if stored is None else _conflicts(
+                    cell, stored, store.station_list(cell.run), sc, stations, config)
+                if diffs:
+                    raise _study_conflict(out, cell, diffs) from None
+                raise
         tick(sizes[i], None, None)
         return s
 

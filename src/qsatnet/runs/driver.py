@@ -109,28 +109,29 @@ def _station_records(stations: Stations) -> list[dict]:
 
 def summarize(store: RunStore, name: str, wall_s: float = 0.0) -> RunSummary:
     """The summary of a run from the store alone (no simulation)."""
+    from qsatnet.runs.history import load_iterations, reduce_run
+    from qsatnet.search.baselines import BASELINES
+
     info = store.run(name)
-    rows = store.iterations(name)
-    best_rate, best, first = None, None, None
-    for r in rows:
-        if r["rate"] is not None and (best_rate is None or r["rate"] > best_rate):
-            best_rate, best, first = r["rate"], r, r["iteration"] + 1
+    its = load_iterations(store, name)
+    red = reduce_run(its)
     trials = [
-        {"label": r["label"], "rate_epr_per_s": r["rate"], "inclinations_deg": r["inclinations"],
-         "counts": r["counts"]}
-        for r in rows
-    ] if info.method in ("equispaced", "brute-force") else []
+        {"label": it.label, "rate_epr_per_s": it.rate_epr_per_s,
+         "inclinations_deg": list(it.inclinations_deg), "counts": list(it.counts)}
+        for it in its
+    ] if info.method in BASELINES else []
+    best = red.best
     return RunSummary(
         run=name,
         method=info.method,
         orbits=info.orbits,
-        best_rate_epr_per_s=best_rate,
-        best_inclinations_deg=best["inclinations"] if best else [],
-        best_counts=best["counts"] if best else [],
-        iterations=len(rows),
-        simulator_calls=store.simulator_calls(name),
-        infeasible=sum(1 for r in rows if not r["feasible"]),
-        first_iteration_of_best=first,
+        best_rate_epr_per_s=red.best_rate_epr_per_s,
+        best_inclinations_deg=list(best.inclinations_deg) if best else [],
+        best_counts=list(best.counts) if best else [],
+        iterations=red.iterations,
+        simulator_calls=red.simulator_calls,
+        infeasible=red.infeasible,
+        first_iteration_of_best=red.first_iteration_of_best,
         wall_s=wall_s,
         trials=trials,
     )

@@ -465,3 +465,241 @@ def test_not_a_store_is_an_error(tmp_path):
     (tmp_path / "runs.sqlite").write_text("not a database")
     with pytest.raises(QsatnetError, match="not a qsatnet run store"):
         report.write_report(tmp_path)
+
+
+# --- scenario groups ------------------------------------------------------------------------------
+TINY_STATIONS = [
+    {"name": "a", "lat_deg": 10.0, "lon_deg": 20.0, "altitude_m": 0.0},
+    {"name": "b", "lat_deg": -30.0, "lon_deg": 100.0, "altitude_m": 0.0},
+    {"name": "c", "lat_deg": 50.0, "lon_deg": -70.0, "altitude_m": 0.0},
+]
+
+
+def _one_run(store, name, rates, station_list=TINY_STATIONS, method="ga", d=1, seed=0, **fields):
+    rows = [([10.0 * (k + 1)] * d, [N_TOTAL // d] * d, True, r) for k, r in enumerate(rates)]
+    config = {"kind": "optimize", "scenario": {"stations": "population", **fields},
+              "method": method, "n_planes": d}
+    _store_run(store, name, method, d, "population", seed, rows, station_list, config)
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory):
+    """One station set, four scenarios: 24 h (stored bare and stored with every default field,
+    the same scenario), 2 h, another station list under the same name, another sky."""
+    out = tmp_path_factory.mktemp("mixed")
+    moved = [dict(TINY_STATIONS[0], lat_deg=11.0), *TINY_STATIONS[1:]]
+    full = report._default_scenario()
+    with RunStore(out / "runs.sqlite") as store:
+        _one_run(store, "day", [3.0, 5.0])
+        _one_run(store, "day-all-fields", [4.0], **{**full, "stations": "population"})
+        _one_run(store, "two-hours", [9.0], duration_s=7200.0)
+        _one_run(store, "moved", [7.0], station_list=moved)
+        _one_run(store, "sky", [8.0], sky_radiance_uw_per_cm2_sr_nm=0.01)
+    with RunStore(out / "runs.sqlite") as store:
+        results, lists = report.load_results(store)
+    return out, results, lists
+
+
+def _group_of(results, name):
+    return next(r.group for r in results if r.name == name)
+
+
+def test_runs_are_grouped_by_whole_scenario(mixed):
+    _, results, lists = mixed
+    groups = {r.name: r.group for r in results}
+    assert groups["day"] == groups["day-all-fields"]
+    assert len({groups[n] for n in ("day", "two-hours", "moved", "sky")}) == 4
+    assert all(g.startswith("population-") for g in groups.values())
+    assert sorted(lists) == sorted(set(groups.values()))
+    assert lists[groups["moved"]][0]["lat_deg"] == 11.0
+
+
+def test_runs_of_different_scenarios_are_never_ranked_together(mixed):
+    _, results, _ = mixed
+    recs = {rec.group: rec for rec in report.recommendations(results)}
+    assert len(recs) == 4
+    # The 2-hour run's higher rate does not crown the day group.
+    assert recs[_group_of(results, "day")].best.name == "day"
+    assert recs[_group_of(results, "day")].best.best_rate_epr_per_s == 5.0
+    for name in ("two-hours", "moved", "sky"):
+        assert recs[_group_of(results, name)].best.name == name
+    charts = report.rate_by_method(results)
+    assert sorted(charts) == sorted(recs)
+    for g, chart in charts.items():
+        (ga,) = chart.series
+        assert ga.values == [max(r.best_rate_epr_per_s for r in results if r.group == g)]
+
+
+def test_only_a_full_day_is_called_day_average(mixed):
+    _, results, _ = mixed
+    charts = report.rate_by_method(results)
+    short = charts[_group_of(results, "two-hours")]
+    assert "day-average" not in short.title and "mean rate over 2 h" in short.title
+    assert "day-average" in charts[_group_of(results, "day")].title
+    conv = report.convergence(results)[(1, _group_of(results, "two-hours"))]
+    assert "day-average" not in conv.ylabel and "mean rate over 2 h" in conv.ylabel
+    rec = next(
+        r for r in report.recommendations(results) if r.group == _group_of(results, "two-hours")
+    )
+    items = dict(report.recommendation_items(rec))
+    assert items["rate"] == "9 EPR pairs/s (mean rate over 2 h)"
+    assert "2 h at 30 s steps" in items["scored on"]
+    assert any("not a full day" in c for c in rec.caveats)
+
+
+def test_report_prints_each_groups_scenario_and_never_mixes(mixed):
+    out, results, _ = mixed
+    files = report.write_report(out)
+    text = files.report_md.read_text(encoding="utf-8")
+    short = _group_of(results, "two-hours")
+    for line in text.splitlines():
+        if "day-average" in line:
+            assert short not in line and "2 h at" not in line
+    sky = next(r for r in results if r.name == "sky")
+    assert f"Scenario: {report.group_title(sky)}" in text
+    assert "sky_radiance_uw_per_cm2_sr_nm = 0.01" in text
+    rows = written_rows(files)
+    assert {r["run"]: r["scenario"] for r in rows} == {r.name: r.group for r in results}
+    assert text.index("## Recommended constellation") < text.index("## Scenario:")
+
+
+# --- the recommendation ---------------------------------------------------------------------------
+def _eq_rows(rates):
+    incs = ([0.0, 180.0], [60.0, 120.0], [45.0, 135.0])
+    return [(inc, [6, 6], True, r) for inc, r in zip(incs, rates)]
+
+
+def _fill_group(store, *, seeds, budget_rows, step_deg, best_counts, d2_best):
+    """A one-scenario store with the reference, both naive baselines and ga at D = 1, 2, 3."""
+    lists = TINY_STATIONS
+    ref = [([30.0, 60.0, 90.0, 120.0, 150.0], [3, 3, 2, 2, 2], True, 4.0)]
+    _store_run(store, "reference-population", "reference", 5, "population", 0, ref, lists,
+               _config("reference", "population", n_total=N_TOTAL))
+    bf = [([float(i)], [N_TOTAL], True, 6.0 if i == 90 else 1.0)
+          for i in np.arange(0.0, 180.0, step_deg)]
+    _store_run(store, "brute-force-population", "brute-force", 1, "population", 0, bf, lists,
+               _config("brute-force", "population", n_total=N_TOTAL, step_deg=step_deg))
+    _store_run(store, "equispaced-D2-population", "equispaced", 2, "population", 0,
+               _eq_rows([3.0, 6.2, 5.0]), lists,
+               _config("equispaced", "population", n_total=N_TOTAL, n_planes=2))
+    for seed in seeds:
+        for d, best, counts in ((1, 6.5, [N_TOTAL]), (2, d2_best, [6, 6]), (3, 10.0, best_counts)):
+            filler = [([5.0 + k % 170] * d, [N_TOTAL // d] * d, True, 1.0 + 1e-3 * k)
+                      for k in range(budget_rows - 3)]
+            rows = [([10.0] * d, [N_TOTAL // d] * d, True, 2.0),
+                    ([10.0] * d, [N_TOTAL // d] * d, True, 2.0),
+                    ([40.0 + 10.0 * k for k in range(d)], counts, True, best - 0.1 * seed),
+                    *filler]
+            _store_run(store, f"ga-D{d}-population-seed{seed}", "ga", d, "population", seed,
+                       rows, lists, _config("optimize", "population", method="ga", n_planes=d),
+                       budget=budget_rows)
+
+
+def _recommendation(tmp_path, **kwargs):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _fill_group(store, **kwargs)
+        results, lists = report.load_results(store)
+    (rec,) = report.recommendations(results, lists)
+    return rec, results
+
+
+def test_recommendation_with_every_caveat(tmp_path):
+    rec, results = _recommendation(tmp_path, seeds=(0,), budget_rows=8, step_deg=10.0,
+                                   best_counts=[0, 1, 11], d2_best=6.0)
+    assert rec.best.name == "ga-D3-population-seed0" and rec.best.best_counts == [0, 1, 11]
+    assert rec.reference.name == "reference-population"
+    assert rec.best_baseline.name == "equispaced-D2-population"
+    assert_allclose(rec.gain_over_reference, 10.0 / 4.0 - 1.0, rtol=1e-15)
+    assert_allclose(rec.gain_over_best_baseline, 10.0 / 6.2 - 1.0, rtol=1e-15)
+    items = dict(report.recommendation_items(rec))
+    assert items["design"] == "D = 3: 40.00 deg x 0, 50.00 deg x 1, 60.00 deg x 11 (RAAN 0)"
+    assert items["rate"] == "10 EPR pairs/s (day-average rate)"
+    # Fidelity and coverage come from the simulation of that very design.
+    assert items["mean fidelity"] == f"{_fidelity(10.0):.5f}"
+    assert items["coverage"] == f"{100 * _coverage(10.0):.1f}% of samples"
+    assert items["pairs served"].startswith("not stored")
+    assert items["gain over the reference"].startswith("+150.0% over the reference design")
+    assert "5 planes, 12 satellites" in items["gain over the reference"]
+    assert items["gain over the best baseline"].startswith("+61.3% over equispaced")
+    # Rows 1-2 repeat one design (one call), the best is row 3: iteration 3, call 2.
+    found = "ga, seed 0, iteration 3 (simulator call 2) of run ga-D3-population-seed0"
+    assert items["found by"] == found
+    assert "3 stations 'population'" in items["scored on"]
+    assert "--run ga-D3-population-seed0 --export best.toml" in items["export"]
+    caveats = "\n".join(rec.caveats)
+    assert "one seed only" in caveats
+    assert "budget below the published 1200: searches ran 8 iterations" in caveats
+    assert "10 deg grid, coarser than the published 1 deg" in caveats
+    assert "it is really a D = 2 design, a D = 1 constellation with 1 lone satellite" in caveats
+    below = "the best at D = 2 (6.2 EPR pairs/s, equispaced) is below the best at D = 1 (6.5, ga)"
+    assert below in caveats
+    assert len(rec.caveats) == 5
+    chart = report.rate_by_method(results)["population"]
+    assert "10 deg grid" in chart.note
+    assert "brute-force (baseline, 10 deg grid)" in [s.label for s in chart.series]
+    assert "reference design (baseline)" in [s.label for s in chart.series]
+
+
+def test_recommendation_without_caveats(tmp_path):
+    rec, results = _recommendation(tmp_path, seeds=(0, 1), budget_rows=1200, step_deg=1.0,
+                                   best_counts=[2, 5, 5], d2_best=7.0)
+    assert rec.caveats == []
+    assert rec.best.name == "ga-D3-population-seed0" and rec.best.seed == 0
+    chart = report.rate_by_method(results)["population"]
+    assert chart.note == "" and "brute-force (baseline)" in [s.label for s in chart.series]
+
+
+def test_recommendation_says_when_the_reference_is_not_stored(tmp_path):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _one_run(store, "ga-D1-population-seed0", [3.0])
+        results, _ = report.load_results(store)
+    (rec,) = report.recommendations(results)
+    items = dict(report.recommendation_items(rec))
+    assert rec.reference is None and rec.gain_over_reference is None
+    assert items["gain over the reference"].startswith("not available: the store holds no run")
+    assert items["gain over the best baseline"] == "no equispaced or brute-force run stored"
+
+
+def test_recommended_section_opens_both_pages(tmp_path):
+    _recommendation(tmp_path, seeds=(0,), budget_rows=8, step_deg=10.0, best_counts=[0, 1, 11],
+                    d2_best=6.0)
+    files = report.write_report(tmp_path)
+    md = files.report_md.read_text(encoding="utf-8")
+    page = files.index_html.read_text(encoding="utf-8")
+    assert md.splitlines()[4] == "## Recommended constellation"
+    assert page.index("<h2>Recommended constellation</h2>") < page.index("<img")
+    for text in (md, page):
+        assert "+150.0% over the reference design" in text and "one seed only" in text
+        assert "Note: brute force swept a 10 deg grid" in text
+
+
+@pytest.mark.parametrize(
+    "counts, expected",
+    [
+        ([6, 6], ""),
+        ([0, 12], "degenerate design: of its D = 2 planes, 1 is empty; it is really a D = 1 design"),
+        (
+            [1, 11],
+            (
+                "degenerate design: of its D = 2 planes, 1 holds a single satellite; "
+                "a D = 1 constellation with 1 lone satellite"
+            ),
+        ),
+        (
+            [0, 1, 50, 49, 0],
+            (
+                "degenerate design: of its D = 5 planes, 2 are empty and 1 holds a single satellite; "
+                "it is really a D = 3 design, a D = 2 constellation with 1 lone satellite"
+            ),
+        ),
+        (
+            [1, 1],
+            (
+                "degenerate design: of its D = 2 planes, 2 hold a single satellite; "
+                "it has no plane of two or more satellites"
+            ),
+        ),
+    ],
+)
+def test_degenerate_caveat(counts, expected):
+    assert report.degenerate_caveat(counts) == expected

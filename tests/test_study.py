@@ -1,5 +1,7 @@
 """The study grid: cells, resumption cell by cell, the CLI end to end on a tiny grid."""
 
+import dataclasses
+
 import pytest
 
 from qsatnet.cli import main
@@ -63,6 +65,31 @@ def test_cli_study_and_report(tmp_path, capsys):
     assert (out / "summary.csv").read_text().count("\n") >= 3
     assert main(["report", str(out)]) == 0
     assert main(["report", str(tmp_path / "none")]) == 2
+    capsys.readouterr()
+    # The same folder without --quick: the stored 10 deg sweep refuses a 1 deg one, and the
+    # message names the study's own remedies.
+    code = main(["study", "--out", str(out), "--stations", "population", "--orbits", "1",
+                 "--methods", "random", "--budget", "2"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("qsatnet: error: ")
+    assert "--quick" in err and "another --out" in err
+    assert "--run" not in err and "--store" not in err
+
+
+def test_study_of_another_configuration_names_the_study_remedy(tmp_path):
+    cfg = StudyConfig(stations=("population",), orbits=(1,), methods=("random",), budget=2,
+                      brute_force_step_deg=10.0)
+    run_study(tmp_path, cfg, scenario=TINY)
+    with pytest.raises(QsatnetError) as err:
+        run_study(tmp_path, dataclasses.replace(cfg, brute_force_step_deg=1.0), scenario=TINY)
+    msg = str(err.value)
+    assert "cell brute-force-population: a 10 deg brute-force sweep, not 1 deg" in msg
+    assert "re-run with --quick" in msg and "another --out" in msg
+    assert "--run" not in msg and "--store" not in msg
+    with pytest.raises(QsatnetError, match=r"scenario field duration_s\);.*another --out"):
+        run_study(tmp_path, cfg, scenario=TINY.replace(duration_s=1800.0))
+    with pytest.raises(QsatnetError, match=r"1 point per optimiser step, not 2.*--workers 1"):
+        run_study(tmp_path, dataclasses.replace(cfg, batch_size=2), scenario=TINY)
 
 
 def test_concurrent_cells_same_results(tmp_path):

@@ -41,6 +41,7 @@ import html
 import io
 import math
 import re
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,7 +159,9 @@ def station_list_sha256(station_list: list[dict]) -> str:
     return hashlib.sha256(canonical_json(station_list).encode("utf-8")).hexdigest()
 
 
-def reduce_run(info, iterations: list[Iteration], station_list: list[dict] | None = None) -> RunResult:
+def reduce_run(
+    info, iterations: list[Iteration], station_list: list[dict] | None = None
+) -> RunResult:
     """Reduce one run's stored iterations to its :class:`RunResult`.
 
     Args:
@@ -177,7 +180,8 @@ def reduce_run(info, iterations: list[Iteration], station_list: list[dict] | Non
     n_sat = info.config.get("n_total")
     if n_sat is None:
         n_sat = next((sum(it.counts) for it in iterations if it.feasible), None)
-    trials = [(it.label or "", it.rate_epr_per_s) for it in iterations] if info.method in BASELINES else []
+    is_baseline = info.method in BASELINES
+    trials = [(it.label or "", it.rate_epr_per_s) for it in iterations] if is_baseline else []
     step = info.config.get("step_deg") if info.method == "brute-force" else None
     return RunResult(
         name=info.name,
@@ -276,7 +280,9 @@ def is_full_day(r: RunResult) -> bool:
 
 def rate_phrase(r: RunResult) -> str:
     """``day-average rate`` for a full-day scenario, else the averaging span in words."""
-    return "day-average rate" if is_full_day(r) else f"mean rate over {_duration_text(r.duration_s)}"
+    if is_full_day(r):
+        return "day-average rate"
+    return f"mean rate over {_duration_text(r.duration_s)}"
 
 
 def group_title(r: RunResult) -> str:
@@ -841,7 +847,8 @@ def _monotone_caveats(mine: list[RunResult]) -> list[str]:
     for r in mine:
         if r.method == REFERENCE or r.best_rate_epr_per_s is None:
             continue
-        if r.orbits not in best_by_d or r.best_rate_epr_per_s > best_by_d[r.orbits].best_rate_epr_per_s:
+        held = best_by_d.get(r.orbits)
+        if held is None or r.best_rate_epr_per_s > held.best_rate_epr_per_s:
             best_by_d[r.orbits] = r
     out = []
     ds = sorted(best_by_d)
@@ -965,14 +972,26 @@ def _baseline_gain_text(rec: Recommendation, b: RunResult) -> str:
     )
 
 
-def recommendation_items(rec: Recommendation, store_name: str = STORE_FILE) -> list[tuple[str, str]]:
-    """The recommendation as ``[(label, text), ...]`` lines, shared by the Markdown and HTML pages."""
+def recommendation_items(
+    rec: Recommendation, store_name: str = STORE_FILE
+) -> list[tuple[str, str]]:
+    """The recommendation as ``[(label, text), ...]`` lines, shared by the Markdown and HTML pages.
+
+    Args:
+        rec: a group's recommendation.
+        store_name: the store path the export command line names.
+    """
     b = rec.best
     if b is None:
-        return [("scored on", rec.scenario), ("design", "no run of this scenario holds a feasible design")]
+        return [
+            ("scored on", rec.scenario),
+            ("design", "no run of this scenario holds a feasible design"),
+        ]
     it = b.best
     fid = "not stored" if it is None or it.mean_fidelity is None else f"{it.mean_fidelity:.5f}"
-    cov = "not stored" if it is None or it.coverage is None else f"{100.0 * it.coverage:.1f}% of samples"
+    cov = "not stored"
+    if it is not None and it.coverage is not None:
+        cov = f"{100.0 * it.coverage:.1f}% of samples"
     pairs = (
         "not stored (the run store keeps rate, fidelity and coverage per simulation; "
         "simulate the exported design to see it)"
@@ -1094,7 +1113,10 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
     ax.set_xticks(range(len(chart.groups)), chart.groups)
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
-    ax.set_title(chart.title + (f"\nNote: {chart.note}" if chart.note else ""), fontsize=9 if chart.note else 10)
+    if chart.note:
+        ax.set_title(f"{chart.title}\n" + textwrap.fill(f"Note: {chart.note}", 110), fontsize=8)
+    else:
+        ax.set_title(chart.title, fontsize=10)
     _legend_outside(ax)
     return _save(fig, path)
 
@@ -1300,7 +1322,7 @@ def _document(results, station_lists, by_group, notes, rows, store_path) -> list
     groups = _groups(results)
     doc: list[tuple] = [
         ("h1", "qsatnet study report"),
-        ("p", f"{len(rows)} runs in {len(groups)} scenario group{'s' * (len(groups) != 1)}. {_NOTE}"),
+        ("p", f"{len(rows)} runs in {len(groups)} scenario group(s). {_NOTE}"),
         ("h2", "Recommended constellation"),
     ]
     for rec in recommendations(results, station_lists):

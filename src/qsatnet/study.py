@@ -211,7 +211,8 @@ def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, st
             out.append((f"budget {old}, not {config.budget}", f"--budget {old}"))
         old = stored.config.get("batch_size")
         if old is not None and old != config.batch_size:
-            out.append((f"{old} points per optimiser step, not {config.batch_size}",
+            points = "point" if old == 1 else "points"
+            out.append((f"{old} {points} per optimiser step, not {config.batch_size}",
                         f"--workers {old}"))
     return out
 

@@ -54,7 +54,8 @@ def _hand_store(path):
     for k, (inc, counts, feasible, cached, rate) in enumerate(ROWS):
         if feasible and not cached:
             key = json.dumps(Design(tuple(inc), tuple(counts), True).cache_key())
-            store.add_simulation("hand", key, inc, counts, Outcome(rate, 0.9 + rate / 100, 0.1 * rate, 0.5 + k))
+            outcome = Outcome(rate, 0.9 + rate / 100, 0.1 * rate, 0.5 + k)
+            store.add_simulation("hand", key, inc, counts, outcome)
         rows.append({"iteration": k, "x": inc, "label": None, "inclinations": inc, "counts": counts,
                      "feasible": feasible, "cached": cached, "rate": rate,
                      "score": -1.0 if rate is None else rate})
@@ -106,7 +107,7 @@ def test_iterations_csv_has_every_iteration_exactly(tmp_path):
     assert rows[4]["sim_wall_s"] == "4.5" and rows[2]["sim_wall_s"] == ""
 
 
-# --- TOML -------------------------------------------------------------------------------------------
+# --- TOML -----------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "text", ['plain', 'quote " and \\ back', "tab\tnewline\ncontrol\x01del\x7f", "é ✓ 😀"]
 )
@@ -114,7 +115,9 @@ def test_toml_strings_round_trip(text):
     assert tomllib.loads(f"k = {history._toml_value('k', text)}")["k"] == text
 
 
-@pytest.mark.parametrize("value", [0.1 + 0.2, 1e-300, 5e-324, 1.7976931348623157e308, 737.0, 3, True])
+@pytest.mark.parametrize(
+    "value", [0.1 + 0.2, 1e-300, 5e-324, 1.7976931348623157e308, 737.0, 3, True]
+)
 def test_toml_numbers_round_trip_exactly(value):
     back = tomllib.loads(f"k = {history._toml_value('k', value)}")["k"]
     assert back == value and type(back) is type(value)
@@ -134,7 +137,7 @@ def test_design_toml_reads_back_to_the_same_scenario():
         history.design_toml({**data, "altitude_km": math.inf}, design)
 
 
-# --- end to end -------------------------------------------------------------------------------------
+# --- end to end -----------------------------------------------------------------------------------
 def test_export_round_trip_and_csv_end_to_end(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     store = str(tmp_path / "s.sqlite")

@@ -269,7 +269,9 @@ def _write_text(path: str, text: str) -> None:
     try:
         Path(path).write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise QsatnetError(f"cannot write '{path}' ({exc.strerror}); give a writable path") from None
+        raise QsatnetError(
+            f"cannot write '{path}' ({exc.strerror}); give a writable path"
+        ) from None
 
 
 def _csv(text: str, kind=str) -> tuple:

@@ -1114,7 +1114,7 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
     if chart.note:
-        ax.set_title(f"{chart.title}\n" + textwrap.fill(f"Note: {chart.note}", 110), fontsize=8)
+        ax.set_title(f"{chart.title}\n" + textwrap.fill(f"Note: {chart.note}", 72), fontsize=8)
     else:
         ax.set_title(chart.title, fontsize=10)
     _legend_outside(ax)

@@ -104,3 +104,25 @@ def test_concurrent_cells_same_results(tmp_path):
     finally:
         ex.close()
     assert [(s.run, s.best_rate_epr_per_s) for s in both] == [(s.run, s.best_rate_epr_per_s) for s in serial]
+
+
+def test_conflict_names_changed_station_content(tmp_path):
+    from qsatnet import study
+    from qsatnet.simulation import scenario_stations
+
+    cfg = StudyConfig(stations=("population",), orbits=(1,), methods=("random",), budget=2)
+    cell = Cell("population", 1, "random", 0)
+    stations = scenario_stations(TINY)
+    with RunStore(tmp_path / "r.sqlite") as store:
+        stored = store.open_run(
+            cell.run, "random", 1, "population", 0, 2,
+            {"scenario": study._scenario_identity(TINY), "budget": 2, "batch_size": 1},
+            stations.to_records(),
+        )
+    moved = [dict(r) for r in stations.to_records()]
+    moved[0]["lat_deg"] += 1.0
+    diffs = study._conflicts(cell, stored, moved, TINY, stations, cfg)
+    assert diffs == [("the content of station set 'population'", "another --out")]
+    assert study._conflicts(cell, stored, stations.to_records(), TINY, stations, cfg) == []
+    err = study._study_conflict(tmp_path, cell, diffs)
+    assert "give another --out DIR" in str(err) and "re-run with" not in str(err)

@@ -217,6 +217,12 @@ def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, st
     return out
 
 
+def _is_config_conflict(exc: QsatnetError) -> bool:
+    # The store refuses a run name stored with another configuration in these words.
+    text = str(exc)
+    return "another configuration" in text or "differs" in text
+
+
 def _study_conflict(out: Path, cell: Cell, diffs: list[tuple[str, str]]) -> QsatnetError:
     what = "; ".join(d for d, _ in diffs)
     remedies = sorted({r for _, r in diffs if r != "another --out"})
@@ -294,11 +300,13 @@ def run_study(
                 stored = None
             try:
                 s = _run_cell(cell, sc, config, store, executor, tick, stations)
-            except QsatnetError:
+            except QsatnetError as exc:
                 # A stored cell that refuses this study's configuration: say what the study
                 # itself can change (its flags or its folder), not the store's --run/--store.
-                diffs = [] if stored is None else _conflicts(
-                    cell, stored, store.station_list(cell.run), sc, stations, config)
+                # Other errors (a full disk, a busy store) pass through as they are.
+                refused = stored is not None and _is_config_conflict(exc)
+                diffs = _conflicts(cell, stored, store.station_list(cell.run), sc, stations,
+                                   config) if refused else []
                 if diffs:
                     raise _study_conflict(out, cell, diffs) from None
                 raise

@@ -514,6 +514,17 @@ def test_runs_are_grouped_by_whole_scenario(mixed):
     assert lists[groups["moved"]][0]["lat_deg"] == 11.0
 
 
+def test_a_run_without_feasible_design_joins_its_scenario(tmp_path):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _one_run(store, "fine", [3.0])
+        rows = [([10.0], [N_TOTAL + 1], False, None)]  # off the budget: N does not show
+        config = {"kind": "optimize", "scenario": {"stations": "population"}, "method": "ga"}
+        _store_run(store, "penalised", "ga", 1, "population", 1, rows, TINY_STATIONS, config)
+        results, _ = report.load_results(store)
+    assert {r.name: r.group for r in results} == {"fine": "population", "penalised": "population"}
+    assert {r.n_satellites for r in results} == {N_TOTAL}
+
+
 def test_runs_of_different_scenarios_are_never_ranked_together(mixed):
     _, results, _ = mixed
     recs = {rec.group: rec for rec in report.recommendations(results)}

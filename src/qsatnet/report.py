@@ -223,11 +223,24 @@ def load_results(store: RunStore) -> tuple[list[RunResult], dict[str, list[dict]
         ``(results, station_lists)``: results in table order (group, D, method, seed);
         ``station_lists[group]`` is the station list stored with that group's runs.
     """
-    results, lists = [], {}
+    results = []
     for info in store.runs():
         recs = store.station_list(info.name)
-        r = reduce_run(info, load_iterations(store, info.name), recs)
-        results.append(r)
+        results.append((reduce_run(info, load_iterations(store, info.name), recs), recs))
+    # A run with no feasible design does not show N; it joins the one N its scenario has.
+    def without_n(r: RunResult) -> tuple[str, str]:
+        return canonical_json(r.scenario), r.stations_sha256
+
+    known: dict[tuple[str, str], set[int]] = {}
+    for r, _ in results:
+        if r.n_satellites is not None:
+            known.setdefault(without_n(r), set()).add(r.n_satellites)
+    lists = {}
+    for k, (r, recs) in enumerate(results):
+        ns = known.get(without_n(r), set())
+        if r.n_satellites is None and len(ns) == 1:
+            r = dataclasses.replace(r, n_satellites=next(iter(ns)))
+        results[k] = r
         lists.setdefault(r.scenario_key, recs)
     by_set: dict[str, set[str]] = {}
     for r in results:

@@ -126,3 +126,30 @@ def test_conflict_names_changed_station_content(tmp_path):
     assert study._conflicts(cell, stored, stations.to_records(), TINY, stations, cfg) == []
     err = study._study_conflict(tmp_path, cell, diffs)
     assert "give another --out DIR" in str(err) and "re-run with" not in str(err)
+
+
+def _refuse(*args):
+    raise AssertionError("simulated again")
+
+
+def test_reference_run_is_the_reference_design_and_resumes(tmp_path, monkeypatch):
+    from qsatnet import study
+    from qsatnet.simulation import simulate
+
+    with RunStore(tmp_path / "r.sqlite") as store:
+        s = study.reference_run(TINY, store)
+        identity = (s.run, s.method, s.orbits, s.iterations)
+        assert identity == ("reference-population", "reference", 5, 1)
+        assert s.best_inclinations_deg == [30.0, 60.0, 90.0, 120.0, 150.0]
+        assert s.best_counts == [3, 3, 2, 2, 2]  # N = 12 split as evenly as possible
+        expected = simulate(TINY.with_orbits(OrbitPlane(i, c) for i, c in
+                                             zip(s.best_inclinations_deg, s.best_counts)))
+        assert s.best_rate_epr_per_s == expected.rate_epr_per_s
+        # Killed after the simulation was stored, before its iteration: the re-run reads the
+        # simulation back and stores the iteration as the call it was.
+        store._db.execute("DELETE FROM evaluations WHERE run = 'reference-population'")
+        store._db.commit()
+        monkeypatch.setattr(study, "simulate_design", _refuse)
+        again = study.reference_run(TINY, store)
+        assert again.best_rate_epr_per_s == s.best_rate_epr_per_s and again.simulator_calls == 1
+        assert store.iterations("reference-population")[0]["cached"] is False

@@ -598,7 +598,7 @@ def five_orbit_comparison(results: list[RunResult]) -> BarChart:
         d = present[-1]
         title = (
             f"Methods across station sets at D = {d} "
-            f"(no D = {COMPARISON_ORBITS} runs; largest D shown)"
+            f"(no D = {COMPARISON_ORBITS} search; largest D shown)"
         )
     groups = _groups(results)
     return BarChart(

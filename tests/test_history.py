@@ -203,3 +203,15 @@ def test_runs_export_errors_are_one_line(tmp_path, capsys):
         assert main(["runs", "--store", str(store), *extra]) == 2
         err = capsys.readouterr().err
         assert err.startswith("qsatnet: error: ") and err.count("\n") == 1 and message in err
+
+
+def test_runs_run_json_names_what_it_wrote(tmp_path, capsys):
+    store = tmp_path / "s.sqlite"
+    with _hand_store(store):
+        pass
+    assert main(["runs", "--store", str(store), "--run", "hand", "--csv", str(tmp_path / "i.csv"),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["written"] == {"iterations": str(tmp_path / "i.csv")}
+    assert data["best_rate_epr_per_s"] == 5.0 and data["simulator_calls"] == 3
+    assert (tmp_path / "i.csv").read_text().count("\n") == 1 + len(ROWS)

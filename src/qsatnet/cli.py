@@ -242,26 +242,28 @@ def _one_run(store, args) -> int:
     from qsatnet.runs.history import export_design, iterations_csv, load_iterations
 
     summary = summarize(store, args.run)
-    wrote = []
+    written = {}
     if args.export:
-        text, stale = export_design(store, args.run)
+        text, warning = export_design(store, args.run)
         _write_text(args.export, text)
-        wrote.append(f"design: {args.export} (qsatnet simulate --config {args.export})")
-        if stale:
-            print(f"qsatnet: warning: {stale}", file=sys.stderr)
+        written["design"] = args.export
+        if warning:
+            print(f"qsatnet: warning: {warning}", file=sys.stderr)
     if args.csv:
         _write_text(args.csv, iterations_csv(load_iterations(store, args.run)))
-        wrote.append(f"iterations: {args.csv} ({summary.iterations} rows)")
+        written["iterations"] = args.csv
     if args.json:
-        data = summary.to_json() | {"written": [w.split(":", 1)[0] for w in wrote]}
+        data = summary.to_json() | {"written": written}
         data.pop("trials")
         print(json.dumps(data))
         return 0
     _print_summary(summary, False)
     if summary.best_rate_epr_per_s is not None:
         print(f"  best rate (exact) {summary.best_rate_epr_per_s!r} EPR pairs/s")
-    for w in wrote:
-        print(f"  wrote {w}")
+    if "design" in written:
+        print(f"  wrote design  {args.export} (qsatnet simulate --config {args.export})")
+    if "iterations" in written:
+        print(f"  wrote CSV     {args.csv} ({summary.iterations} iterations)")
     return 0
 
 

@@ -651,6 +651,20 @@ def test_recommendation_with_every_caveat(tmp_path):
     assert "reference design (baseline)" in [s.label for s in chart.series]
 
 
+def test_higher_d_below_lower_d_only_where_planes_may_be_empty(tmp_path):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _one_run(store, "ga-D1", [6.0])
+        _one_run(store, "ga-D2", [5.0], d=2)
+        (rec,) = report.recommendations(report.load_results(store)[0])
+        assert any("the best at D = 2 (5 EPR pairs/s, ga) is below" in c for c in rec.caveats)
+        store._db.execute(
+            "UPDATE runs SET config = json_set(config, '$.min_sats', 1) WHERE name = 'ga-D2'"
+        )
+        store._db.commit()
+        (rec,) = report.recommendations(report.load_results(store)[0])
+        assert not any("is below" in c for c in rec.caveats)
+
+
 def test_recommendation_without_caveats(tmp_path):
     rec, results = _recommendation(tmp_path, seeds=(0, 1), budget_rows=1200, step_deg=1.0,
                                    best_counts=[2, 5, 5], d2_best=7.0)

@@ -105,6 +105,8 @@ class RunResult:
         budget: the stored budget (iterations) of the run.
         step_deg: the brute-force grid step, deg; None for other runs.
         best: the stored iteration that first reached the best (fidelity, coverage, numbers).
+        min_sats: the least satellites per plane an optimiser run allowed (0: planes may be
+            left empty, so D planes can fly every smaller D's design).
     """
 
     name: str
@@ -130,6 +132,7 @@ class RunResult:
     budget: int = 0
     step_deg: float | None = None
     best: Iteration | None = None
+    min_sats: int = 0
 
     @property
     def is_baseline(self) -> bool:
@@ -207,6 +210,7 @@ def reduce_run(
         budget=int(info.budget),
         step_deg=None if step is None else float(step),
         best=best,
+        min_sats=int(info.config.get("min_sats", 0)),
     )
 
 
@@ -866,6 +870,8 @@ def _monotone_caveats(mine: list[RunResult]) -> list[str]:
     out = []
     ds = sorted(best_by_d)
     for i, hi in enumerate(ds):
+        if any(r.min_sats > 0 for r in mine if r.orbits == hi and not r.is_baseline):
+            continue  # no empty planes: D = hi cannot fly the smaller designs
         lower = [best_by_d[lo] for lo in ds[:i]]
         top = _top(lower)
         if top is not None and top.best_rate_epr_per_s > best_by_d[hi].best_rate_epr_per_s:

@@ -73,9 +73,11 @@ def test_finished_run_is_not_recomputed(tmp_path, monkeypatch):
 def test_reused_name_with_other_config_is_an_error(tmp_path):
     with RunStore(tmp_path / "n.sqlite") as store:
         optimize(SMALL, OptimizeConfig("random", 1, budget=3), store, run="same")
-        with pytest.raises(QsatnetError, match="another configuration.*budget"):
-            optimize(SMALL, OptimizeConfig("random", 1, budget=4), store, run="same")
-        with pytest.raises(QsatnetError, match="scenario"):
+        with pytest.raises(QsatnetError, match="another configuration.*seed"):
+            optimize(SMALL, OptimizeConfig("random", 1, budget=3, seed=5), store, run="same")
+        with pytest.raises(QsatnetError, match="another configuration.*batch_size"):
+            optimize(SMALL, OptimizeConfig("random", 1, budget=3, batch_size=2), store, run="same")
+        with pytest.raises(QsatnetError, match="scenario.step_s"):
             optimize(SMALL.replace(step_s=60.0), OptimizeConfig("random", 1, budget=3), store, run="same")
 
 

@@ -135,10 +135,10 @@ def _batch_size(args, executor) -> int:
     return args.workers or executor.workers
 
 
-def _open_store(path: str):
+def _open_store(path: str, create: bool = True):
     from qsatnet.runs.store import RunStore
 
-    return RunStore(path)
+    return RunStore(path, create=create)
 
 
 def _cmd_optimize(args) -> int:
@@ -211,7 +211,7 @@ def _print_summary(summary, as_json: bool) -> None:
 def _cmd_runs(args) -> int:
     from qsatnet.runs.driver import summarize
 
-    with _open_store(args.store) as store:
+    with _open_store(args.store, create=False) as store:
         infos = store.runs()
         if args.json:
             print(json.dumps([summarize(store, i.name).to_json() | {"status": i.status,
@@ -343,17 +343,41 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
                    help="run evaluations on a Dask cluster: tcp://host:8786, or local:N")
 
 
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, stopping a command as Ctrl-C does."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    raise _Stopped(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code (130 after Ctrl-C, 128 + N after signal N)."""
+    import signal
+    import threading
+
+    caught = {}
+    if threading.current_thread() is threading.main_thread():
+        for name in ("SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                caught[name] = signal.signal(getattr(signal, name), _stop)
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except QsatnetError as exc:
         print(f"qsatnet: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("qsatnet: interrupted; everything finished so far is kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print("qsatnet: interrupted; everything finished so far is stored, re-run the same "
+              "command to resume", file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, _Stopped) else 130
+    finally:
+        for name, handler in caught.items():
+            signal.signal(getattr(signal, name), handler)
 
 
 def entry() -> None:

@@ -792,7 +792,7 @@ def write_report(out_dir: str | Path) -> ReportFiles:
     store_path = out / STORE_FILE
     if not store_path.is_file():
         raise QsatnetError(f"no run store at '{store_path}'; run 'qsatnet study --out {out}' first")
-    with RunStore(store_path) as store:
+    with RunStore(store_path, create=False) as store:
         results, station_lists = load_results(store)
     if not results:
         raise QsatnetError(

@@ -5,7 +5,14 @@ points with the penalty and cached designs from the run's earlier simulations, s
 the executor, stores each simulation the moment it returns, then tells the optimiser and stores
 the batch's iterations together with the optimiser's pickled state in one transaction. Re-running
 the same run loads that state and the cache, so an interrupted run finishes exactly as an
-uninterrupted one with the same seed and batch size.
+uninterrupted one with the same seed and batch size, row for row: a design is ``cached`` when an
+earlier stored iteration of the run (or an earlier point of its batch) scored it, never merely
+because its simulation was stored before a kill.
+
+The budget is not part of a run's identity: the same command with a larger budget extends a
+finished run, and since no optimiser reads its budget, the extended run asks the same points as
+a run started with the larger budget (exactly so when the earlier budget is a multiple of the
+batch size, e.g. always for one worker).
 """
 
 from __future__ import annotations
@@ -31,6 +38,19 @@ from qsatnet.stations import Stations
 
 # progress(done, total, best_rate) is called after every stored iteration
 Progress = Callable[[int, int, float | None], None]
+
+
+# Seeds and budgets are stored as SQLite integers (signed 64-bit).
+MAX_INT = 2**63
+
+
+def _whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 @dataclass(frozen=True)
@@ -60,8 +80,10 @@ class OptimizeConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise QsatnetError(f"unknown method '{self.method}'; use one of {', '.join(METHODS)}")
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
-            raise QsatnetError(f"--budget {self.budget} must be a whole number >= 1")
+        if not _whole(self.budget) or not 1 <= self.budget < MAX_INT:
+            raise QsatnetError(f"--budget {_short(self.budget)} must be a whole number in [1, 2^63)")
+        if not _whole(self.seed) or not 0 <= self.seed < MAX_INT:
+            raise QsatnetError(f"--seed {_short(self.seed)} must be a whole number in [0, 2^63)")
         if self.batch_size < 1:
             raise QsatnetError(f"batch size {self.batch_size} must be >= 1")
         if not self.penalty < 0:
@@ -136,38 +158,65 @@ def summarize(store: RunStore, name: str, wall_s: float = 0.0) -> RunSummary:
     )
 
 
+def _key(design: Design) -> str:
+    return json.dumps(design.cache_key())
+
+
 class _Evaluator:
-    """Scores designs for one run: penalty, cache, or a simulator call stored at once."""
+    """Scores designs for one run: penalty, cache, or a simulator call stored at once.
+
+    ``known`` holds every stored simulation (reused, never simulated again); ``scored`` the designs
+    of the run's stored iterations, which alone make a later point ``cached``. A simulation stored
+    by a batch that was interrupted before its iterations is known but not scored, so re-running
+    the batch stores the same rows as the uninterrupted run.
+    """
 
     def __init__(self, store: RunStore, run: str, scenario: Scenario, stations: Stations,
                  executor, penalty: float):
         self.store, self.run, self.scenario, self.stations = store, run, scenario, stations
         self.executor, self.penalty = executor, penalty
-        self.cache = {k: v["rate"] for k, v in store.simulations(run).items()}
+        self.known = {k: v["rate"] for k, v in store.simulations(run).items()}
+        self.scored = {
+            _key(Design(tuple(r["inclinations"]), tuple(r["counts"]), True))
+            for r in store.iterations(run) if r["feasible"]
+        }
 
-    def score(self, designs: list[Design]) -> list[tuple[float | None, bool]]:
-        """(rate or None, cached) per design, simulating the feasible designs not seen before."""
-        todo: dict[str, Design] = {}
-        for d in designs:
-            key = json.dumps(d.cache_key())
-            if d.feasible and key not in self.cache and key not in todo:
-                todo[key] = d
+    def score(self, designs: list[Design], first: int) -> list[tuple[float | None, bool]]:
+        """(rate or None, cached) per design, simulating the feasible designs not seen before.
+
+        Args:
+            designs: the batch, in iteration order.
+            first: the iteration number of ``designs[0]``.
+        """
+        todo: dict[str, tuple[int, Design]] = {}
+        for k, d in enumerate(designs):
+            key = _key(d)
+            if d.feasible and key not in self.known and key not in todo:
+                todo[key] = (first + k, d)
         keys = list(todo)
-        calls = [(self.scenario, self.stations, todo[k]) for k in keys]
+        calls = [(self.scenario, self.stations, todo[k][1]) for k in keys]
         for i, outcome in self.executor.map_unordered(simulate_design, calls):
-            d = todo[keys[i]]
-            self.store.add_simulation(self.run, keys[i], d.inclinations_deg, d.counts, outcome)
-            self.cache[keys[i]] = outcome.rate_epr_per_s
-        fresh = set(keys)
-        out, seen = [], set()
+            seq, d = todo[keys[i]]
+            self.store.add_simulation(self.run, keys[i], d.inclinations_deg, d.counts, outcome,
+                                      seq=seq)
+            self.known[keys[i]] = outcome.rate_epr_per_s
+        out = []
         for d in designs:
             if not d.feasible:
                 out.append((None, False))
                 continue
-            key = json.dumps(d.cache_key())
-            out.append((self.cache[key], not (key in fresh and key not in seen)))
-            seen.add(key)
+            key = _key(d)
+            out.append((self.known[key], key in self.scored))
+            self.scored.add(key)
         return out
+
+
+def _fresh_optimizer(config: OptimizeConfig, space: DesignSpace):
+    options = dict(config.options)
+    if config.method.startswith("bo-"):
+        # BO must know the penalty so that infeasible points do not bend its GP.
+        options.setdefault("penalty", config.penalty)
+    return make_optimizer(config.method, space.bounds, config.seed, **options)
 
 
 def optimize(
@@ -179,55 +228,65 @@ def optimize(
     progress: Progress | None = None,
     stations: Stations | None = None,
 ) -> RunSummary:
-    """Run (or resume) an optimiser run to its budget; returns its summary.
+    """Run (or resume, or extend) an optimiser run to its budget; returns its summary.
 
-    A finished run returns its stored summary without simulating.
+    A run that already holds ``config.budget`` iterations or more returns the summary of all its
+    stored iterations without simulating. A larger budget than the stored one continues the run
+    and records the new budget.
+
+    Raises:
+        QsatnetError: bad settings (checked before the run is opened), the run name taken by
+            another configuration or held by another process, or store trouble.
     """
     start = time.perf_counter()
     stations = stations if stations is not None else scenario_stations(scenario)
     executor = executor or SerialExecutor()
     space = config.space(scenario.n_satellites)
+    # Built before the run is opened, so that bad options fail without leaving a run behind.
+    opt = _fresh_optimizer(config, space)
     name = run or default_run_name(config.method, config.n_planes, scenario.stations, config.seed)
-    full = {"kind": "optimize", "scenario": _scenario_identity(scenario), **asdict(config)}
+    identity = {k: v for k, v in asdict(config).items() if k != "budget"}
+    full = {"kind": "optimize", "scenario": _scenario_identity(scenario), **identity}
     info = store.open_run(name, config.method, config.n_planes, scenario.stations, config.seed,
                           config.budget, full, _station_records(stations))
-    done = store.iteration_count(name)
-    if info.status == "finished" or done >= config.budget:
+    try:
+        done = store.iteration_count(name)
+        if done >= config.budget:
+            if done >= info.budget and info.status != "finished":
+                store.mark_finished(name)
+            return summarize(store, name, time.perf_counter() - start)
+        if info.budget != config.budget or info.status == "finished":
+            store.set_budget(name, config.budget)
+        saved = store.optimizer_state(name)
+        if saved is not None:
+            opt = pickle.loads(saved[1])
+        evaluator = _Evaluator(store, name, scenario, stations, executor, config.penalty)
+        best = max((r["rate"] for r in store.iterations(name) if r["rate"] is not None),
+                   default=None)
+        while done < config.budget:
+            n = min(config.batch_size, config.budget - done)
+            x = np.asarray(opt.ask(n), dtype=float)
+            designs = [space.decode(row) for row in x]
+            scored = evaluator.score(designs, done)
+            y = np.array([config.penalty if r is None else r for r, _ in scored])
+            opt.tell(x, y)
+            rows = []
+            for k, (row, d, (rate, cached)) in enumerate(zip(x, designs, scored)):
+                rows.append({
+                    "iteration": done + k, "x": row.tolist(),
+                    "inclinations": list(d.inclinations_deg), "counts": list(d.counts),
+                    "feasible": d.feasible, "cached": cached, "rate": rate, "score": float(y[k]),
+                })
+                if rate is not None and (best is None or rate > best):
+                    best = rate
+            store.add_iterations(name, rows, pickle.dumps(opt))
+            done += n
+            if progress:
+                progress(done, config.budget, best)
         store.mark_finished(name)
         return summarize(store, name, time.perf_counter() - start)
-    saved = store.optimizer_state(name)
-    if saved is not None:
-        opt = pickle.loads(saved[1])
-    else:
-        options = dict(config.options)
-        if config.method.startswith("bo-"):
-            # BO must know the penalty so that infeasible points do not bend its GP.
-            options.setdefault("penalty", config.penalty)
-        opt = make_optimizer(config.method, space.bounds, config.seed, **options)
-    evaluator = _Evaluator(store, name, scenario, stations, executor, config.penalty)
-    best = max((r["rate"] for r in store.iterations(name) if r["rate"] is not None), default=None)
-    while done < config.budget:
-        n = min(config.batch_size, config.budget - done)
-        x = np.asarray(opt.ask(n), dtype=float)
-        designs = [space.decode(row) for row in x]
-        scored = evaluator.score(designs)
-        y = np.array([config.penalty if r is None else r for r, _ in scored])
-        opt.tell(x, y)
-        rows = []
-        for k, (row, d, (rate, cached)) in enumerate(zip(x, designs, scored)):
-            rows.append({
-                "iteration": done + k, "x": row.tolist(), "inclinations": list(d.inclinations_deg),
-                "counts": list(d.counts), "feasible": d.feasible, "cached": cached, "rate": rate,
-                "score": float(y[k]),
-            })
-            if rate is not None and (best is None or rate > best):
-                best = rate
-        store.add_iterations(name, rows, pickle.dumps(opt))
-        done += n
-        if progress:
-            progress(done, config.budget, best)
-    store.mark_finished(name)
-    return summarize(store, name, time.perf_counter() - start)
+    finally:
+        store.release_run(name)
 
 
 def baseline(
@@ -259,24 +318,27 @@ def baseline(
     full = {"kind": kind, "scenario": _scenario_identity(scenario), "n_total": n_total, **params}
     store.open_run(name, kind, n_planes, scenario.stations, 0, len(trials), full,
                    _station_records(stations))
-    done = store.iteration_count(name)
-    evaluator = _Evaluator(store, name, scenario, stations, executor, DEFAULT_PENALTY)
-    best = None
-    # Batches of one trial per worker so that each batch is stored as soon as it finishes.
-    batch = max(1, executor.workers)
-    while done < len(trials):
-        chunk = trials[done : done + batch]
-        scored = evaluator.score([d for _, d in chunk])
-        rows = [
-            {"iteration": done + k, "x": list(d.inclinations_deg), "label": label,
-             "inclinations": list(d.inclinations_deg), "counts": list(d.counts), "feasible": True,
-             "cached": cached, "rate": rate, "score": rate}
-            for k, ((label, d), (rate, cached)) in enumerate(zip(chunk, scored))
-        ]
-        store.add_iterations(name, rows, None)
-        done += len(chunk)
-        best = max([best or 0.0] + [r["rate"] for r in rows])
-        if progress:
-            progress(done, len(trials), best)
-    store.mark_finished(name)
-    return summarize(store, name, time.perf_counter() - start)
+    try:
+        done = store.iteration_count(name)
+        evaluator = _Evaluator(store, name, scenario, stations, executor, DEFAULT_PENALTY)
+        best = None
+        # Batches of one trial per worker so that each batch is stored as soon as it finishes.
+        batch = max(1, executor.workers)
+        while done < len(trials):
+            chunk = trials[done : done + batch]
+            scored = evaluator.score([d for _, d in chunk], done)
+            rows = [
+                {"iteration": done + k, "x": list(d.inclinations_deg), "label": label,
+                 "inclinations": list(d.inclinations_deg), "counts": list(d.counts),
+                 "feasible": True, "cached": cached, "rate": rate, "score": rate}
+                for k, ((label, d), (rate, cached)) in enumerate(zip(chunk, scored))
+            ]
+            store.add_iterations(name, rows, None)
+            done += len(chunk)
+            best = max([best or 0.0] + [r["rate"] for r in rows])
+            if progress:
+                progress(done, len(trials), best)
+        store.mark_finished(name)
+        return summarize(store, name, time.perf_counter() - start)
+    finally:
+        store.release_run(name)

@@ -3,20 +3,39 @@
 Tables:
 - ``meta``: a marker that the file is a qsatnet store, and its schema version.
 - ``runs``: one row per run: name, method, D, station set, seed, budget, the full configuration
-  (JSON), the station list (JSON), the package version, status.
+  (JSON, with a digest of the station list's content), the station list (JSON), the package
+  version, status.
 - ``simulations``: one row per simulator call of a run, keyed by the design's cache key; written
-  the moment the call returns, so an interrupted batch loses nothing already computed.
+  the moment the call returns, so an interrupted batch loses nothing already computed. ``seq`` is
+  the iteration that first asked for the design, so it does not depend on completion order.
 - ``evaluations``: one row per optimiser iteration (penalised and cached points included), written
   with the optimiser's pickled state in the same transaction after each tell.
 
 Only the driver process writes; workers never touch the file.
+
+Integrity:
+- A run is identified by its whole configuration (every scenario field, the optimiser settings
+  and the station list's content) except its budget, which may grow (the run is extended).
+- A store is created in a temporary file beside its final path, fully initialised, then linked
+  into place: a kill or a full disk during creation leaves no store, never a half-made one.
+- One process at a time holds a run: :meth:`RunStore.open_run` takes an exclusive lock (a
+  ``flock`` on a small ``STORE-run-DIGEST.lock`` file beside the store) that dies with the process.
+- SQLite trouble (disk full, a damaged file, a read-only file, a lock held too long) is a
+  :class:`QsatnetError` naming the store and the remedy; a failed write leaves everything stored
+  before it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
 import json
+import os
+import socket
 import sqlite3
 import time
+import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,8 +43,16 @@ from typing import Any
 from qsatnet import __version__
 from qsatnet.errors import QsatnetError
 
+try:  # POSIX only; elsewhere runs are not locked against a second process
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
+
 SCHEMA_VERSION = 1
 _MARKER = "qsatnet-run-store"
+_TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_state"})
+# The configuration key that holds the digest of the station list's content.
+STATIONS_KEY = "stations_sha256"
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -96,42 +123,251 @@ def canonical_json(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
 
+def station_digest(station_list: list[dict]) -> str:
+    """SHA-256 of a station list's content (names, coordinates, altitudes, in order)."""
+    return hashlib.sha256(canonical_json(station_list).encode()).hexdigest()
+
+
+def _identity(config: dict, station_list: list[dict]) -> dict:
+    """What identifies a run: its configuration without the budget, with the station digest.
+
+    Stores written before the digest existed keep their station list beside the configuration,
+    so their digest is computed from it; their configuration also held the budget.
+    """
+    out = dict(config)
+    out.pop("budget", None)
+    out.setdefault(STATIONS_KEY, station_digest(station_list))
+    return out
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    names = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if key == STATIONS_KEY:
+            names.append("stations (the station list's names, coordinates or altitudes)")
+        elif isinstance(a, dict) and isinstance(b, dict):
+            names += [f"{key}.{k}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        else:
+            names.append(key)
+    return names
+
+
+def _trouble(path: Path, exc: Exception) -> QsatnetError:
+    """The one-line error for an SQLite failure on the store at ``path``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    low = text.lower()
+    if isinstance(exc, OverflowError):
+        return QsatnetError(f"a value is too large for the run store {path} ({text})")
+    if "full" in low:
+        return QsatnetError(
+            f"the run store {path} cannot grow: {text}; everything stored before is kept, free "
+            "disk space and re-run the same command to resume"
+        )
+    if "readonly" in low or "read-only" in low:
+        return QsatnetError(
+            f"the run store {path} is read-only ({text}); make the file and its folder writable, "
+            "or give another --store"
+        )
+    if "locked" in low or "busy" in low:
+        return QsatnetError(
+            f"the run store {path} is locked by another process ({text}); wait for it to finish "
+            "and re-run"
+        )
+    if "malformed" in low or "corrupt" in low or "not a database" in low or "i/o" in low:
+        return QsatnetError(
+            f"the run store {path} is damaged ({text}); restore it from a copy, or give another "
+            "--store"
+        )
+    if "unable to open" in low:
+        return QsatnetError(
+            f"cannot open the run store {path} ({text}); check that it and its folder can be "
+            "read and written, or give another --store"
+        )
+    return QsatnetError(f"the run store {path} failed: {text}")
+
+
+def _guarded(method):
+    """Turn SQLite errors raised by a store method into one :class:`QsatnetError`."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except (sqlite3.Error, OverflowError) as exc:
+            raise _trouble(self.path, exc) from None
+
+    return wrapper
+
+
+def _uri(path: Path, **params: str) -> str:
+    query = "&".join(f"{k}={v}" for k, v in params.items())
+    return f"file:{urllib.parse.quote(str(path.absolute()))}?{query}"
+
+
+def _failed_creation(path: Path) -> bool:
+    """Whether ``path`` is absent or the leftover of a store creation that did not finish.
+
+    A leftover is an empty file, or an SQLite file that holds nothing but (some of) the store's
+    own tables, all empty, and no marker: what an interrupted creation of an older qsatnet left.
+    Any other file is somebody's data and is never replaced.
+    """
+    try:
+        if path.stat().st_size == 0:
+            return True
+    except FileNotFoundError:
+        return True
+    try:
+        db = sqlite3.connect(_uri(path, mode="ro"), uri=True)
+    except sqlite3.Error:
+        return False
+    try:
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not tables <= _TABLES:
+            return False
+        return not any(db.execute(f"SELECT 1 FROM {t} LIMIT 1").fetchone() for t in tables)
+    except sqlite3.Error:
+        return False
+    finally:
+        db.close()
+
+
+@contextlib.contextmanager
+def _directory_lock(folder: Path):
+    """An exclusive lock on a folder while a store is created in it (no-op where unsupported)."""
+    fd = None
+    if fcntl is not None:
+        try:
+            fd = os.open(folder, os.O_RDONLY)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:
+            if fd is not None:
+                os.close(fd)
+            fd = None
+    try:
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+
 class RunStore:
     """A qsatnet run store in one SQLite file.
 
     Args:
-        path: the database file; created if missing.
+        path: the database file.
+        create: create the store if it is missing (the default, for commands that run). With
+            ``False`` the store must exist and is opened read-only, so a store on a read-only
+            file or folder can still be listed and reported.
 
     Raises:
-        QsatnetError: the file exists but is not a qsatnet store.
+        QsatnetError: the file exists but is not a qsatnet store, is missing (``create=False``),
+            or SQLite cannot open it.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, create: bool = True):
         self.path = Path(path)
-        if self.path.parent and not self.path.parent.exists():
-            raise QsatnetError(f"store directory '{self.path.parent}' does not exist; create it first")
-        existed = self.path.exists() and self.path.stat().st_size > 0
+        self.readonly = not create
+        self._locks: dict[str, tuple[int, Path]] = {}
+        self._db = None
+        if create:
+            self._open_or_create()
+        else:
+            self._open_existing()
+
+    # --- opening ---
+    def _open_existing(self) -> None:
+        if not self.path.is_file() or self.path.stat().st_size == 0:
+            raise QsatnetError(
+                f"no run store at '{self.path}'; give the path of an existing store (optimize, "
+                "baseline and study create one)"
+            )
         try:
-            self._db = sqlite3.connect(str(self.path), timeout=30.0)
-            if existed:
+            self._db = sqlite3.connect(_uri(self.path, mode="ro"), uri=True, timeout=30.0)
+            self._check_marker()
+        except QsatnetError:
+            self.close()
+            raise
+        except sqlite3.OperationalError:
+            # A WAL store in a folder this process cannot write: read it as it is on disk.
+            self.close()
+            try:
+                self._db = sqlite3.connect(_uri(self.path, mode="ro", immutable="1"), uri=True)
                 self._check_marker()
+            except sqlite3.Error as exc:
+                self.close()
+                raise _trouble(self.path, exc) from None
+            except QsatnetError:
+                self.close()
+                raise
+
+    def _open_or_create(self) -> None:
+        folder = self.path.parent
+        if not folder.exists():
+            raise QsatnetError(f"store directory '{folder}' does not exist; create it first")
+        try:
+            if _failed_creation(self.path):
+                with _directory_lock(folder):
+                    if _failed_creation(self.path):  # another process may have just made it
+                        self._create()
+            self._db = sqlite3.connect(str(self.path), timeout=30.0)
+            self._check_marker()
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
             with self._db:
-                self._db.executescript(_SCHEMA)
-                self._db.execute(
-                    "INSERT OR IGNORE INTO meta VALUES ('marker', ?), ('schema', ?)",
-                    (_MARKER, str(SCHEMA_VERSION)),
-                )
-        except sqlite3.DatabaseError as exc:
-            raise QsatnetError(
-                f"'{self.path}' is not a qsatnet run store ({exc}); give another --store path"
-            ) from None
+                self._db.executescript(_SCHEMA)  # tables added by later versions
+        except QsatnetError:
+            self.close()
+            raise
+        except sqlite3.Error as exc:
+            self.close()
+            raise _trouble(self.path, exc) from None
+
+    def _create(self) -> None:
+        """A fully initialised empty store at ``self.path``, made elsewhere and linked in."""
+        tmp = self.path.with_name(f".{self.path.name}.creating-{os.getpid()}-{time.time_ns()}")
+        try:
+            db = sqlite3.connect(str(tmp))
+            try:
+                db.execute("PRAGMA journal_mode=WAL")
+                with db:
+                    db.executescript(_SCHEMA)
+                    db.execute(
+                        "INSERT INTO meta VALUES ('marker', ?), ('schema', ?)",
+                        (_MARKER, str(SCHEMA_VERSION)),
+                    )
+            finally:
+                db.close()  # the last connection folds the WAL into the file and removes it
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            # A leftover of a failed creation goes, with any journal files it left.
+            for p in (self.path, Path(f"{self.path}-wal"), Path(f"{self.path}-shm")):
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+            os.link(tmp, self.path)
+        except sqlite3.Error as exc:
+            raise _trouble(self.path, exc) from None
+        except OSError as exc:
+            raise QsatnetError(f"cannot create the run store {self.path}: {exc}") from None
+        finally:
+            for p in (tmp, Path(f"{tmp}-wal"), Path(f"{tmp}-shm"), Path(f"{tmp}-journal")):
+                with contextlib.suppress(OSError):
+                    p.unlink()
 
     def _check_marker(self) -> None:
         try:
             row = self._db.execute("SELECT value FROM meta WHERE key = 'marker'").fetchone()
-        except sqlite3.DatabaseError:
+        except sqlite3.DatabaseError as exc:
+            text = str(exc).lower()
+            if "malformed" in text or "corrupt" in text:
+                raise _trouble(self.path, exc) from None
+            if isinstance(exc, sqlite3.OperationalError) and "no such table" not in text:
+                raise  # a file SQLite cannot open as it is; the caller decides
             row = None
         if row is None or row[0] != _MARKER:
             raise QsatnetError(
@@ -139,7 +375,12 @@ class RunStore:
             )
 
     def close(self) -> None:
-        self._db.close()
+        for name in list(self._locks):
+            self.release_run(name)
+        if self._db is not None:
+            with contextlib.suppress(sqlite3.Error):
+                self._db.close()
+            self._db = None
 
     def __enter__(self) -> RunStore:
         return self
@@ -147,35 +388,101 @@ class RunStore:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    # --- run locks ---
+    def _lock_path(self, name: str) -> Path:
+        digest = hashlib.sha256(name.encode("utf-8", "surrogateescape")).hexdigest()[:16]
+        return self.path.with_name(f"{self.path.name}-run-{digest}.lock")
+
+    def _lock_run(self, name: str) -> None:
+        """Hold the run against other processes until :meth:`release_run` or :meth:`close`."""
+        if fcntl is None or name in self._locks:
+            return
+        path = self._lock_path(name)
+        while True:
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise QsatnetError(
+                    f"cannot lock run '{name}' beside the store {self.path} ({exc}); make the "
+                    "store's folder writable, or give another --store"
+                ) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "unknown"
+                os.close(fd)
+                raise QsatnetError(
+                    f"run '{name}' in {self.path} is held by another process ({holder}); wait "
+                    "for it to finish, or stop it, then re-run the same command"
+                ) from None
+            # A process that released the lock unlinks its file: lock the one at the path.
+            try:
+                current = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                current = False
+            if current:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
+        self._locks[name] = (fd, path)
+
+    def release_run(self, name: str) -> None:
+        """Let other processes hold the run (no-op if this store does not hold it)."""
+        held = self._locks.pop(name, None)
+        if held is None:
+            return
+        fd, path = held
+        with contextlib.suppress(OSError):
+            path.unlink()
+        os.close(fd)
+
     # --- runs ---
+    @_guarded
     def open_run(
         self, name: str, method: str, orbits: int, stations: str, seed: int, budget: int,
         config: dict, station_list: list[dict],
     ) -> RunInfo:
         """Create the run, or return it if it exists with the same configuration.
 
+        The configuration is stored with the digest of ``station_list`` (key ``stations_sha256``);
+        its ``budget``, if any, does not count. A stored run without iterations whose
+        configuration differs (it failed before its first iteration) is replaced. Opening a run
+        holds it: another process that opens it fails until this store releases it.
+
         Raises:
-            QsatnetError: the name exists with another configuration.
+            QsatnetError: another process holds the run, or the name exists with another
+                configuration.
         """
-        text = canonical_json(config)
-        row = self._db.execute("SELECT config FROM runs WHERE name = ?", (name,)).fetchone()
+        self._lock_run(name)
+        config = {**config, STATIONS_KEY: station_digest(station_list)}
+        row = self._db.execute(
+            "SELECT config, station_list FROM runs WHERE name = ?", (name,)
+        ).fetchone()
         if row is not None:
-            if row[0] != text:
-                old, new = json.loads(row[0]), config
-                diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            old = _identity(json.loads(row[0]), json.loads(row[1]))
+            new = _identity(config, station_list)
+            if old == new:
+                return self.run(name)
+            if self.iteration_count(name) > 0:
                 raise QsatnetError(
                     f"run '{name}' already exists in {self.path} with another configuration "
-                    f"(differs in: {', '.join(diff)}); choose another --run name or --store"
+                    f"(differs in: {', '.join(_differences(old, new))}); choose another --run "
+                    "name or --store"
                 )
-            return self.run(name)
         with self._db:
+            if row is not None:  # no iteration was stored: nothing of it is worth keeping
+                for table in ("runs", "simulations", "evaluations", "optimizer_state"):
+                    column = "name" if table == "runs" else "run"
+                    self._db.execute(f"DELETE FROM {table} WHERE {column} = ?", (name,))
             self._db.execute(
                 "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?, NULL)",
-                (name, method, orbits, stations, seed, budget, text,
+                (name, method, orbits, stations, seed, budget, canonical_json(config),
                  canonical_json(station_list), __version__, time.time()),
             )
         return self.run(name)
 
+    @_guarded
     def run(self, name: str) -> RunInfo:
         row = self._db.execute(
             "SELECT name, method, orbits, stations, seed, budget, config, status, version "
@@ -185,14 +492,26 @@ class RunStore:
             raise QsatnetError(f"no run named '{name}' in {self.path}; see 'qsatnet runs'")
         return RunInfo(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]), row[7], row[8])
 
+    @_guarded
     def runs(self) -> list[RunInfo]:
         names = [r[0] for r in self._db.execute("SELECT name FROM runs ORDER BY created, name")]
         return [self.run(n) for n in names]
 
+    @_guarded
     def station_list(self, name: str) -> list[dict]:
         row = self._db.execute("SELECT station_list FROM runs WHERE name = ?", (name,)).fetchone()
         return json.loads(row[0])
 
+    @_guarded
+    def set_budget(self, name: str, budget: int) -> None:
+        """Record a new budget for the run (it is being extended or cut): it is running again."""
+        with self._db:
+            self._db.execute(
+                "UPDATE runs SET budget = ?, status = 'running', finished = NULL WHERE name = ?",
+                (budget, name),
+            )
+
+    @_guarded
     def mark_finished(self, name: str) -> None:
         with self._db:
             self._db.execute(
@@ -200,9 +519,19 @@ class RunStore:
             )
 
     # --- simulations (the evaluation cache) ---
-    def add_simulation(self, run: str, key: str, inclinations, counts, outcome) -> None:
-        """Store one simulator call the moment it returns."""
-        seq = self._db.execute("SELECT COUNT(*) FROM simulations WHERE run = ?", (run,)).fetchone()[0]
+    @_guarded
+    def add_simulation(self, run: str, key: str, inclinations, counts, outcome,
+                       seq: int | None = None) -> None:
+        """Store one simulator call the moment it returns.
+
+        Args:
+            seq: the iteration that first asked for the design; default: the number of calls
+                stored so far.
+        """
+        if seq is None:
+            seq = self._db.execute(
+                "SELECT COUNT(*) FROM simulations WHERE run = ?", (run,)
+            ).fetchone()[0]
         fid = outcome.mean_fidelity
         with self._db:
             self._db.execute(
@@ -212,6 +541,7 @@ class RunStore:
                  outcome.wall_s, seq),
             )
 
+    @_guarded
     def simulations(self, run: str) -> dict[str, dict]:
         """The run's simulator calls by cache key."""
         rows = self._db.execute(
@@ -219,10 +549,12 @@ class RunStore:
         )
         return {k: {"rate": r, "fidelity": f, "coverage": c, "wall_s": w} for k, r, f, c, w in rows}
 
+    @_guarded
     def simulator_calls(self, run: str) -> int:
         return self._db.execute("SELECT COUNT(*) FROM simulations WHERE run = ?", (run,)).fetchone()[0]
 
     # --- iterations ---
+    @_guarded
     def add_iterations(self, run: str, rows: list[dict], state: bytes | None) -> None:
         """Append iterations and the optimiser state after them, in one transaction."""
         with self._db:
@@ -241,6 +573,7 @@ class RunStore:
                     "INSERT OR REPLACE INTO optimizer_state VALUES (?, ?, ?)", (run, last, state)
                 )
 
+    @_guarded
     def iterations(self, run: str) -> list[dict]:
         """Every stored iteration of the run, in order."""
         rows = self._db.execute(
@@ -253,9 +586,11 @@ class RunStore:
             for i, x, lab, inc, c, f, ca, r, s in rows
         ]
 
+    @_guarded
     def iteration_count(self, run: str) -> int:
         return self._db.execute("SELECT COUNT(*) FROM evaluations WHERE run = ?", (run,)).fetchone()[0]
 
+    @_guarded
     def optimizer_state(self, run: str) -> tuple[int, bytes] | None:
         row = self._db.execute(
             "SELECT iteration, state FROM optimizer_state WHERE run = ?", (run,)

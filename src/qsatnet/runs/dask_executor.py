@@ -21,6 +21,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import queue
+import signal
+import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import CancelledError
@@ -48,6 +50,23 @@ def run_single_threaded(fn: Callable, *args: Any) -> Any:
     :func:`qsatnet.runs.executors.single_threaded_worker`)."""
     single_threaded_worker()
     return fn(*args)
+
+
+def dask_setup(worker) -> None:
+    """Preload hook of the workers of a ``local:N`` cluster, run in each worker process.
+
+    The terminal sends Ctrl-C to every process of the job; the driver stops the run and closes
+    the cluster itself, so a worker ignores it rather than printing its own traceback.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The scheduler of a local cluster lives in the driver process: a worker loses it only when
+    # the driver stops or dies, which the driver reports itself in one line.
+    logging.getLogger("distributed.worker").addFilter(_not_a_lost_heartbeat)
+
+
+def _not_a_lost_heartbeat(record: logging.LogRecord) -> bool:
+    return "heartbeat" not in record.getMessage().lower()
 
 
 def _one_line(exc: BaseException) -> str:
@@ -244,7 +263,7 @@ def make_dask_executor(spec: str, connect_timeout_s: float = 5.0,
         with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
             cluster = LocalCluster(
                 n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR, env=WORKER_ENV,
+                silence_logs=logging.ERROR, env=WORKER_ENV, preload=[__name__],
             )
         try:
             client = Client(cluster, timeout=connect_timeout_s, set_as_default=False)

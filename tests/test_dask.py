@@ -233,3 +233,37 @@ def test_bad_specs(spec):
     with pytest.raises(QsatnetError) as err:
         make_dask_executor(spec)
     assert "\n" not in str(err.value)
+
+
+def test_ctrl_c_in_a_local_cluster_run_is_one_line(tmp_path):
+    import sqlite3
+    import subprocess
+
+    store = tmp_path / "c.sqlite"
+    argv = [sys.executable, "-m", "qsatnet", "optimize", "--method", "random", "--orbits", "2",
+            "--budget", "100000", "--dask", "local:2", "--store", str(store),
+            "--orbit", "53:20", "--duration-h", "1", "--step-s", "120"]
+    # A session of its own: Ctrl-C reaches every process of the job, as from a terminal.
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.monotonic() + 180
+    stored = 0
+    while not stored and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+        try:
+            db = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
+            stored = db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+            db.close()
+        except sqlite3.Error:
+            pass
+    try:
+        assert stored, "no iteration stored"
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130
+    assert err.decode() == ("qsatnet: interrupted; everything finished so far is stored, re-run "
+                            "the same command to resume\n")

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from test_store_integrity import stored_rows
 
 from qsatnet.cli import main
 from qsatnet.errors import QsatnetError
@@ -60,7 +61,7 @@ def test_cache_reuses_designs(tmp_path):
 def test_finished_run_is_not_recomputed(tmp_path, monkeypatch):
     with RunStore(tmp_path / "f.sqlite") as store:
         first = optimize(SMALL, OptimizeConfig("random", 1, budget=5), store)
-        import qsatnet.runs.driver as driver
+        from qsatnet.runs import driver
 
         def boom(*a, **k):
             raise AssertionError("simulated again")
@@ -126,21 +127,24 @@ from qsatnet.runs.driver import OptimizeConfig, optimize
 from qsatnet.runs.store import RunStore
 from qsatnet.scenario import OrbitPlane, Scenario
 SMALL = Scenario(orbits=(OrbitPlane(53.0, 20),), duration_s=3600.0, step_s=120.0)
+from qsatnet.runs.executors import make_executor
 def progress(done, total, best):
     print(done, flush=True)
+workers = int(sys.argv[4])
+executor = make_executor(workers)
 with RunStore(sys.argv[1]) as store:
-    optimize(SMALL, OptimizeConfig(sys.argv[2], 2, budget=int(sys.argv[3]), seed=7), store,
-             run="k", progress=progress)
+    optimize(SMALL, OptimizeConfig(sys.argv[2], 2, budget=int(sys.argv[3]), seed=7,
+                                   batch_size=workers), store,
+             run="k", progress=progress, executor=executor)
+executor.close()
 """
 
 
-@pytest.mark.parametrize("method, budget", [("ga", 60), ("bo-ei", 24)])
-def test_sigkill_then_resume_equals_uninterrupted(tmp_path, method, budget):
+@pytest.mark.parametrize("method, budget, workers", [("ga", 60, 2), ("bo-ei", 24, 1)])
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path, method, budget, workers):
     killed = tmp_path / "killed.sqlite"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", KILL_SCRIPT, str(killed), method, str(budget)],
-        stdout=subprocess.PIPE, text=True,
-    )
+    script = [sys.executable, "-c", KILL_SCRIPT, str(killed), method, str(budget), str(workers)]
+    proc = subprocess.Popen(script, stdout=subprocess.PIPE, text=True)
     # kill it once it has stored a third of its iterations
     for line in proc.stdout:
         if int(line) >= budget // 3:
@@ -151,15 +155,14 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, method, budget):
     with RunStore(killed) as store:
         partial = store.iteration_count("k")
         assert budget // 3 <= partial < budget
-    # resume with the same command, then compare with an uninterrupted run
-    subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(killed), method, str(budget)],
-                   check=True, capture_output=True, timeout=600)
+    # resume with the same command, then compare with an uninterrupted run, row for row
+    subprocess.run(script, check=True, capture_output=True, timeout=600)
     fresh = tmp_path / "fresh.sqlite"
-    subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(fresh), method, str(budget)],
-                   check=True, capture_output=True, timeout=600)
+    subprocess.run([*script[:3], str(fresh), *script[4:]], check=True, capture_output=True,
+                   timeout=600)
+    assert stored_rows(killed, "k") == stored_rows(fresh, "k")
     with RunStore(killed) as a, RunStore(fresh) as b:
-        assert _iterations(a, "k") == _iterations(b, "k")
-        assert summarize(a, "k").best_rate_epr_per_s == summarize(b, "k").best_rate_epr_per_s
+        assert summarize(a, "k") == summarize(b, "k")
 
 
 def test_cli_optimize_json_and_runs(tmp_path, capsys):

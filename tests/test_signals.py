@@ -10,9 +10,9 @@ import sys
 import time
 
 import pytest
+from test_store_integrity import SMALL_FLAGS, stored_rows
 
 from qsatnet.cli import main
-from test_store_integrity import SMALL_FLAGS, stored_rows
 
 pytestmark = pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
 

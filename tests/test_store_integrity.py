@@ -401,7 +401,7 @@ def test_bad_seed_is_one_line_and_leaves_no_run(tmp_path, capsys):
 
 def test_run_that_failed_before_its_first_iteration_does_not_block_its_name(tmp_path,
                                                                              monkeypatch):
-    import qsatnet.runs.driver as driver
+    from qsatnet.runs import driver
 
     def overflow(*args):
         raise OverflowError("math range error")

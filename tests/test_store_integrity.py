@@ -5,7 +5,10 @@ runs that fail before their first iteration."""
 import json
 import os
 import pickle
+import socket
 import sqlite3
+import subprocess
+import sys
 
 import pytest
 
@@ -236,7 +239,13 @@ def test_failed_creation_leaves_no_store(tmp_path, monkeypatch):
         with pytest.raises(QsatnetError, match="cannot grow.*free disk space"):
             RunStore(path)
     assert os.listdir(tmp_path) == []
+    # What a creation killed half-way left (a process that no longer exists) is cleared away.
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    leftover = tmp_path / f".new.sqlite.creating-{socket.gethostname()}-{dead.stdout.strip()}-1"
+    leftover.write_bytes(b"SQLite format 3\x00" + bytes(100))
     RunStore(path).close()  # space freed: the store is created
+    assert os.listdir(tmp_path) == ["new.sqlite"]
     with RunStore(path, create=False) as store:
         assert store.runs() == []
 
@@ -333,6 +342,22 @@ def test_damaged_store_is_one_line(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "damaged" in err and str(path) in err
+
+
+def test_store_locked_too_long_is_one_line(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "busy.sqlite"
+    RunStore(path).close()
+    monkeypatch.setattr(store_module, "BUSY_TIMEOUT_S", 0.2)
+    other = sqlite3.connect(path, isolation_level=None)
+    other.execute("BEGIN EXCLUSIVE")
+    try:
+        assert main(_optimize_argv(path, "--budget", "3")) == 2
+    finally:
+        other.execute("ROLLBACK")
+        other.close()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "locked by another process" in err
+    assert main(_optimize_argv(path, "--budget", "3")) == 0
 
 
 def test_read_only_opening_never_writes(tmp_path):

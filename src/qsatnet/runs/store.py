@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import glob
 import hashlib
 import json
 import os
@@ -51,6 +52,8 @@ except ImportError:  # pragma: no cover - Windows
 SCHEMA_VERSION = 1
 _MARKER = "qsatnet-run-store"
 _TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_state"})
+# How long, s, a store operation waits for another process's write to finish before failing.
+BUSY_TIMEOUT_S = 30.0
 # The configuration key that holds the digest of the station list's content.
 STATIONS_KEY = "stations_sha256"
 
@@ -285,7 +288,7 @@ class RunStore:
                 "baseline and study create one)"
             )
         try:
-            self._db = sqlite3.connect(_uri(self.path, mode="ro"), uri=True, timeout=30.0)
+            self._db = sqlite3.connect(_uri(self.path, mode="ro"), uri=True, timeout=BUSY_TIMEOUT_S)
             self._check_marker()
         except QsatnetError:
             self.close()
@@ -312,7 +315,7 @@ class RunStore:
                 with _directory_lock(folder):
                     if _failed_creation(self.path):  # another process may have just made it
                         self._create()
-            self._db = sqlite3.connect(str(self.path), timeout=30.0)
+            self._db = sqlite3.connect(str(self.path), timeout=BUSY_TIMEOUT_S)
             self._check_marker()
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
@@ -327,7 +330,9 @@ class RunStore:
 
     def _create(self) -> None:
         """A fully initialised empty store at ``self.path``, made elsewhere and linked in."""
-        tmp = self.path.with_name(f".{self.path.name}.creating-{os.getpid()}-{time.time_ns()}")
+        prefix = f".{self.path.name}.creating-{socket.gethostname()}-"
+        self._remove_dead_creations(prefix)
+        tmp = self.path.with_name(f"{prefix}{os.getpid()}-{time.time_ns()}")
         try:
             db = sqlite3.connect(str(tmp))
             try:
@@ -358,6 +363,18 @@ class RunStore:
             for p in (tmp, Path(f"{tmp}-wal"), Path(f"{tmp}-shm"), Path(f"{tmp}-journal")):
                 with contextlib.suppress(OSError):
                     p.unlink()
+
+    def _remove_dead_creations(self, prefix: str) -> None:
+        """Remove what creations on this host by processes that no longer exist left behind."""
+        for p in self.path.parent.glob(f"{glob.escape(prefix)}*"):
+            try:
+                pid = int(p.name[len(prefix):].split("-")[0])
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                with contextlib.suppress(OSError):
+                    p.unlink()
+            except (ValueError, OSError):
+                continue
 
     def _check_marker(self) -> None:
         try:

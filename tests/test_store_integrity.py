@@ -9,6 +9,7 @@ import socket
 import sqlite3
 import subprocess
 import sys
+import threading
 
 import pytest
 
@@ -246,6 +247,26 @@ def test_failed_creation_leaves_no_store(tmp_path, monkeypatch):
     leftover.write_bytes(b"SQLite format 3\x00" + bytes(100))
     RunStore(path).close()  # space freed: the store is created
     assert os.listdir(tmp_path) == ["new.sqlite"]
+    with RunStore(path, create=False) as store:
+        assert store.runs() == []
+
+
+def test_simultaneous_creations_make_one_store(tmp_path):
+    path = tmp_path / "new.sqlite"
+    errors = []
+
+    def create():
+        try:
+            RunStore(path).close()
+        except Exception as exc:  # noqa: BLE001 - collected for the assertion below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=create) for _ in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == [] and os.listdir(tmp_path) == ["new.sqlite"]
     with RunStore(path, create=False) as store:
         assert store.runs() == []
 

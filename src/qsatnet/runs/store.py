@@ -354,7 +354,12 @@ class RunStore:
             for p in (self.path, Path(f"{self.path}-wal"), Path(f"{self.path}-shm")):
                 with contextlib.suppress(FileNotFoundError):
                     p.unlink()
-            os.link(tmp, self.path)
+            try:
+                os.link(tmp, self.path)  # never over a file that appeared meanwhile
+            except FileExistsError:
+                pass  # another process created it first: that store is used
+            except OSError:
+                os.replace(tmp, self.path)  # a file system without hard links
         except sqlite3.Error as exc:
             raise _trouble(self.path, exc) from None
         except OSError as exc:

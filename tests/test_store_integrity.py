@@ -18,7 +18,7 @@ from qsatnet.cli import main
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.driver import OptimizeConfig, optimize
 from qsatnet.runs.executors import ProcessExecutor
-from qsatnet.runs.store import RunStore
+from qsatnet.runs.store import RunStore, station_digest
 from qsatnet.scenario import OrbitPlane, Scenario
 from qsatnet.simulation import _cached_stations
 from qsatnet.stations import load_stations
@@ -117,6 +117,7 @@ def test_store_written_before_the_station_digest_still_resumes(tmp_path):
     db.commit()
     db.close()
     with RunStore(path) as store:
+        assert store.run("r").stations_sha256 == station_digest(store.station_list("r"))
         s = optimize(SMALL, OptimizeConfig("ga", 1, budget=10, seed=2), store, run="r")
         assert s.iterations == 10
         # The same station set name with other content.

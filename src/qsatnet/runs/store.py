@@ -119,6 +119,8 @@ class RunInfo:
     config: dict
     status: str
     version: str
+    # SHA-256 of the station list's content: runs with equal digests scored the same stations.
+    stations_sha256: str = ""
 
 
 def canonical_json(value: Any) -> str:
@@ -512,7 +514,10 @@ class RunStore:
         ).fetchone()
         if row is None:
             raise QsatnetError(f"no run named '{name}' in {self.path}; see 'qsatnet runs'")
-        return RunInfo(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]), row[7], row[8])
+        config = json.loads(row[6])
+        digest = config.get(STATIONS_KEY) or station_digest(self.station_list(name))
+        return RunInfo(row[0], row[1], row[2], row[3], row[4], row[5], config, row[7], row[8],
+                       digest)
 
     @_guarded
     def runs(self) -> list[RunInfo]:

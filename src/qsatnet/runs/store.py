@@ -447,9 +447,10 @@ class RunStore:
             if current:
                 break
             os.close(fd)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
         self._locks[name] = (fd, path)
+        with contextlib.suppress(OSError):  # who holds it is a courtesy to the next process
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
 
     def release_run(self, name: str) -> None:
         """Let other processes hold the run (no-op if this store does not hold it)."""

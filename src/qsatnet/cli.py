@@ -352,6 +352,12 @@ class _Stopped(KeyboardInterrupt):
 
 
 def _stop(signum, frame):
+    import signal
+
+    # One stop is enough: a repeated signal must not interrupt the cleanup it started.
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     raise _Stopped(signum)
 
 
@@ -377,7 +383,8 @@ def main(argv: list[str] | None = None) -> int:
         return 128 + exc.signum if isinstance(exc, _Stopped) else 130
     finally:
         for name, handler in caught.items():
-            signal.signal(getattr(signal, name), handler)
+            if handler is not None:
+                signal.signal(getattr(signal, name), handler)
 
 
 def entry() -> None:

@@ -492,8 +492,8 @@ class RunStore:
             if self.iteration_count(name) > 0:
                 raise QsatnetError(
                     f"run '{name}' already exists in {self.path} with another configuration "
-                    f"(differs in: {', '.join(_differences(old, new))}); choose another --run "
-                    "name or --store"
+                    f"(differs in: {', '.join(_differences(old, new))}); run it with its stored "
+                    "configuration, or choose another --run name or --store"
                 )
         with self._db:
             if row is not None:  # no iteration was stored: nothing of it is worth keeping

@@ -135,10 +135,10 @@ def _batch_size(args, executor) -> int:
     return args.workers or executor.workers
 
 
-def _open_store(path: str):
+def _open_store(path: str, create: bool = True):
     from qsatnet.runs.store import RunStore
 
-    return RunStore(path)
+    return RunStore(path, create=create)
 
 
 def _cmd_optimize(args) -> int:
@@ -217,7 +217,7 @@ def _cmd_runs(args) -> int:
             f"{flag} needs the run to write: add --run NAME (the names are listed by "
             f"'qsatnet runs --store {args.store}')"
         )
-    with _open_store(args.store) as store:
+    with _open_store(args.store, create=False) as store:
         if args.run:
             return _one_run(store, args)
         infos = store.runs()
@@ -395,17 +395,48 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
                    help="run evaluations on a Dask cluster: tcp://host:8786, or local:N")
 
 
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, stopping a command as Ctrl-C does."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop(signum, frame):
+    import signal
+
+    # One stop is enough: a repeated signal must not interrupt the cleanup it started.
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
+    raise _Stopped(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code (130 after Ctrl-C, 128 + N after signal N)."""
+    import signal
+    import threading
+
+    caught = {}
+    if threading.current_thread() is threading.main_thread():
+        for name in ("SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                caught[name] = signal.signal(getattr(signal, name), _stop)
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except QsatnetError as exc:
         print(f"qsatnet: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("qsatnet: interrupted; everything finished so far is kept", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print("qsatnet: interrupted; everything finished so far is stored, re-run the same "
+              "command to resume", file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, _Stopped) else 130
+    finally:
+        for name, handler in caught.items():
+            if handler is not None:
+                signal.signal(getattr(signal, name), handler)
 
 
 def entry() -> None:

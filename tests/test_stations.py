@@ -216,7 +216,7 @@ def test_random_land_bad_arguments(kwargs):
 def test_random_land_gives_up_with_an_error_not_a_hang(monkeypatch):
     monkeypatch.setattr(stations_module, "_MAX_BATCHES", 2)
     with pytest.raises(QsatnetError, match=r"only \d+ land points .* among 8192 draws"):
-        random_land_stations(10**6)
+        random_land_stations(10**5)  # the most a set may hold
 
 
 # --- CSV files ----------------------------------------------------------------------------------

@@ -10,16 +10,106 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from qsatnet import constants as C
-from qsatnet.errors import QsatnetError
+from qsatnet.errors import QsatnetError, shorten
 
 SCHEDULER_NAMES = ("greedy-backoff", "global-greedy", "exact")
 NORMALIZATIONS = ("physical", "legacy")
+
+# --- limits on the work of one simulation (README, Errors) ---
+# Samples of one simulated run: ~694 days at the default 30 s step. The scheduled links of a
+# sample are kept until the end (~32 bytes each, at most one per satellite), so memory grows with
+# the sample count; 2 million samples of the reference constellation take ~3 GB at most.
+MAX_SAMPLES = 2_000_000
+# Satellites of one scenario.
+MAX_SATELLITES = 100_000
+# Stations of one set (random-land draws, CSV files).
+MAX_STATIONS = 100_000
+# Largest whole number a seed may be: seeds are stored as SQLite INTEGER (signed 64 bit).
+MAX_SEED = 2**63 - 1
+# Longest stations specification (a set name or a CSV path).
+_MAX_STATIONS_SPEC_CHARS = 4096
+
+# Physical ranges of the numeric fields, (low, high, low_inclusive). They keep every product of
+# the link and source model finite in float64 (an aperture of 1e308 m or an altitude of 1e154 km
+# would overflow); each is wide enough for any real design.
+FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
+    "altitude_km": (100.0, 100_000.0, True),  # Karman line to beyond GEO (35,786 km)
+    "duration_s": (0.0, 1e9, False),  # up to ~31.7 years; see MAX_SAMPLES too
+    "step_s": (1e-3, 1e9, True),
+    "min_elevation_deg": (0.0, 90.0, True),  # 90 itself is excluded below
+    "wavelength_nm": (100.0, 100_000.0, True),  # ultraviolet to far infrared
+    "tx_radius_m": (0.0, 100.0, False),
+    "rx_radius_m": (0.0, 100.0, False),
+    "tx_efficiency": (0.0, 1.0, False),
+    "rx_efficiency": (0.0, 1.0, False),
+    "atmosphere_thickness_km": (0.0, 1000.0, True),
+    "extinction_per_km": (0.0, 100.0, True),
+    "mean_photon_number": (0.0, 100.0, False),
+    "repetition_rate_hz": (0.0, 1e12, False),
+    "sky_radiance_uw_per_cm2_sr_nm": (0.0, 1e6, True),
+    "fov_sr": (0.0, 4.0 * math.pi, False),  # at most the whole sphere
+    "filter_bandwidth_nm": (0.0, 1e4, False),
+    "detection_window_ns": (0.0, 1e9, False),  # up to one second
+    "min_rate_epr_per_s": (0.0, 1e15, True),
+    "min_fidelity": (0.0, 1.0, True),
+}
+
+
+def _is_real(value: Any) -> bool:
+    # bool is a number to Python, never to a scenario.
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_finite(value: Any) -> bool:
+    """A real number that float64 holds and that is not inf or NaN (10**400 is not)."""
+    if not _is_real(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _is_whole(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, numbers.Integral):
+        return True
+    return isinstance(value, float) and math.isfinite(value) and value.is_integer()
+
+
+def check_text(label: str, value: Any, fix: str, max_chars: int = _MAX_STATIONS_SPEC_CHARS) -> str:
+    """``value`` if it is a string that is valid UTF-8, printable and not too long.
+
+    Names and paths end up in the run store, in reports and on the terminal: a lone surrogate
+    (a file name that is not UTF-8), a control character or a megabyte of text would break one
+    of them.
+
+    Raises:
+        QsatnetError: naming ``label``, the shortened value and ``fix``.
+    """
+    if not isinstance(value, str):
+        raise QsatnetError(f"{label} {shorten(value)} must be a string; {fix}")
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        raise QsatnetError(f"{label} {shorten(value)} is not valid UTF-8; {fix}") from None
+    if not value.isprintable():
+        raise QsatnetError(
+            f"{label} {shorten(value)} holds an unprintable character; {fix}"
+        )
+    if len(value) > max_chars:
+        raise QsatnetError(
+            f"{label} {shorten(value)} is longer than {max_chars} characters; {fix}"
+        )
+    return value
 
 
 @dataclass(frozen=True)
@@ -37,18 +127,24 @@ class OrbitPlane:
     raan_deg: float = 0.0
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.inclination_deg) or not 0.0 <= self.inclination_deg <= 180.0:
+        inc = self.inclination_deg
+        if not _is_finite(inc) or not 0.0 <= inc <= 180.0:
             raise QsatnetError(
-                f"inclination {self.inclination_deg:g} deg is outside [0, 180]; "
+                f"inclination {shorten(inc)} deg is outside [0, 180]; "
                 "give an inclination between 0 and 180 deg"
             )
-        if isinstance(self.count, bool) or int(self.count) != self.count or self.count < 1:
+        if not _is_whole(self.count) or self.count < 1:
             raise QsatnetError(
-                f"satellite count {self.count} in the {self.inclination_deg:g} deg plane must be "
+                f"satellite count {shorten(self.count)} in the {inc:g} deg plane must be "
                 "a whole number >= 1"
             )
-        if not math.isfinite(self.raan_deg):
-            raise QsatnetError(f"RAAN {self.raan_deg} deg is not finite; give degrees")
+        if self.count > MAX_SATELLITES:
+            raise QsatnetError(
+                f"satellite count {shorten(self.count)} in the {inc:g} deg plane is above the limit of "
+                f"{MAX_SATELLITES} satellites per scenario; give fewer satellites"
+            )
+        if not _is_finite(self.raan_deg):
+            raise QsatnetError(f"RAAN {shorten(self.raan_deg)} deg is not finite; give degrees")
         object.__setattr__(self, "count", int(self.count))
 
     @classmethod
@@ -57,7 +153,7 @@ class OrbitPlane:
         parts = text.split(":")
         if len(parts) not in (2, 3):
             raise QsatnetError(
-                f"orbit '{text}' is malformed; write INC_DEG:COUNT or INC_DEG:COUNT:RAAN_DEG, "
+                f"orbit {shorten(text)} is malformed; write INC_DEG:COUNT or INC_DEG:COUNT:RAAN_DEG, "
                 "e.g. 53:22"
             )
         try:
@@ -65,18 +161,19 @@ class OrbitPlane:
             raan = float(parts[2]) if len(parts) == 3 else 0.0
         except ValueError:
             raise QsatnetError(
-                f"orbit '{text}' is malformed: angles must be numbers, e.g. 53:22:0"
+                f"orbit {shorten(text)} is malformed: angles must be numbers, e.g. 53:22:0"
             ) from None
         try:
             count = int(parts[1])
         except ValueError:
             raise QsatnetError(
-                f"orbit '{text}' is malformed: the count '{parts[1]}' must be a whole number"
+                f"orbit {shorten(text)} is malformed: the count {shorten(parts[1])} must be a "
+                "whole number"
             ) from None
         try:
             return cls(inc, count, raan)
         except QsatnetError as exc:
-            raise QsatnetError(f"orbit '{text}': {exc}") from None
+            raise QsatnetError(f"orbit {shorten(text)}: {exc}") from None
 
 
 def _default_orbits() -> tuple[OrbitPlane, ...]:
@@ -128,58 +225,81 @@ class Scenario:
     min_fidelity: float = C.MIN_FIDELITY
 
     def __post_init__(self) -> None:
-        orbits = tuple(
-            o if isinstance(o, OrbitPlane) else OrbitPlane(*o) for o in self.orbits
-        )
+        if isinstance(self.orbits, (str, bytes)) or not hasattr(self.orbits, "__iter__"):
+            raise QsatnetError(
+                f"orbits {shorten(self.orbits)} must be a list of planes, e.g. "
+                "[OrbitPlane(53, 22)] or [[orbits]] tables in TOML"
+            )
+        orbits = tuple(_as_plane(o) for o in self.orbits)
         object.__setattr__(self, "orbits", orbits)
         if not orbits:
             raise QsatnetError("the scenario has no orbital plane; give at least one orbit")
-        positive = (
-            "altitude_km", "duration_s", "step_s", "wavelength_nm", "tx_radius_m", "rx_radius_m",
-            "tx_efficiency", "rx_efficiency", "mean_photon_number", "repetition_rate_hz",
-            "fov_sr", "filter_bandwidth_nm", "detection_window_ns",
-        )
-        for name in positive:
+        if self.n_satellites > MAX_SATELLITES:
+            raise QsatnetError(
+                f"{self.n_satellites} satellites are above the limit of {MAX_SATELLITES} "
+                "satellites per scenario; give fewer satellites"
+            )
+        for name, (low, high, low_inclusive) in FIELD_RANGES.items():
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise QsatnetError(f"{name} = {value!r} must be a positive number")
-        non_negative = (
-            "atmosphere_thickness_km", "extinction_per_km", "sky_radiance_uw_per_cm2_sr_nm",
-            "min_rate_epr_per_s",
-        )
-        for name in non_negative:
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise QsatnetError(f"{name} = {value!r} must be a number >= 0")
-        for name in ("tx_efficiency", "rx_efficiency"):
-            if getattr(self, name) > 1:
-                raise QsatnetError(f"{name} = {getattr(self, name)} must lie in (0, 1]")
-        if not 0.0 <= self.min_elevation_deg < 90.0:
+            if not _is_finite(value):
+                raise QsatnetError(f"{name} = {shorten(value)} must be a finite number")
+            above = value >= low if low_inclusive else value > low
+            if not above or value > high:
+                bracket = "[" if low_inclusive else "("
+                raise QsatnetError(
+                    f"{name} = {float(value)!r} is outside {bracket}{low:g}, {high:g}]; "
+                    f"give a value in that range"
+                )
+        if self.min_elevation_deg == 90.0:
             raise QsatnetError(
                 f"min_elevation_deg = {self.min_elevation_deg} must lie in [0, 90)"
             )
-        if not 0.0 <= self.min_fidelity <= 1.0:
-            raise QsatnetError(f"min_fidelity = {self.min_fidelity} must lie in [0, 1]")
-        if self.scheduler not in SCHEDULER_NAMES:
+        for name, names in (("scheduler", SCHEDULER_NAMES),
+                            ("amplitude_normalization", NORMALIZATIONS)):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in names:
+                label = "scheduler" if name == "scheduler" else name
+                raise QsatnetError(
+                    f"unknown {label} {shorten(value)}; use one of {', '.join(names)}"
+                )
+        if not isinstance(self.j2, bool):
+            raise QsatnetError(f"j2 = {shorten(self.j2)} must be true or false")
+        check_text(
+            "stations", self.stations,
+            "give population, random-land or the path of a CSV file",
+        )
+        if not self.stations:
             raise QsatnetError(
-                f"unknown scheduler '{self.scheduler}'; use one of {', '.join(SCHEDULER_NAMES)}"
-            )
-        if self.amplitude_normalization not in NORMALIZATIONS:
-            raise QsatnetError(
-                f"unknown amplitude_normalization '{self.amplitude_normalization}'; "
-                f"use one of {', '.join(NORMALIZATIONS)}"
+                "stations is empty; give population, random-land or the path of a CSV file"
             )
         if self.step_s > self.duration_s:
             raise QsatnetError(
                 f"step_s = {self.step_s} is longer than duration_s = {self.duration_s}; "
                 "give a step shorter than the duration"
             )
+        samples = self.duration_s / self.step_s
+        if samples > MAX_SAMPLES:
+            raise QsatnetError(
+                f"duration_s = {self.duration_s:g} at step_s = {self.step_s:g} is {samples:.3g} "
+                f"samples, above the limit of {MAX_SAMPLES} samples per run; shorten the "
+                "duration or lengthen the step"
+            )
         for name in ("station_seed", "station_count"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise QsatnetError(f"{name} = {value!r} must be a whole number >= 0")
+                raise QsatnetError(f"{name} = {shorten(value)} must be a whole number >= 0")
+        if self.station_seed > MAX_SEED:
+            raise QsatnetError(
+                f"station_seed = {shorten(self.station_seed)} is too large; give a whole number "
+                "in [0, 2**63 - 1]"
+            )
         if self.station_count < 2:
             raise QsatnetError(f"station_count = {self.station_count} must be at least 2")
+        if self.station_count > MAX_STATIONS:
+            raise QsatnetError(
+                f"station_count = {shorten(self.station_count)} is above the limit of "
+                f"{MAX_STATIONS} stations; give fewer stations"
+            )
 
     # --- derived values ---
     @property
@@ -210,30 +330,50 @@ class Scenario:
 
         ``orbits`` is a list of tables ``{inclination_deg, count, raan_deg?}``, of
         ``[inc, count, raan?]`` lists, or of ``"INC:COUNT[:RAAN]"`` strings.
+
+        Raises:
+            QsatnetError: an unknown key, a value of the wrong type (a string or a list where a
+                number is expected, a bool for a number, a table where none belongs) or a value
+                :class:`Scenario` rejects; the message names ``origin`` and the key.
         """
+        if not isinstance(data, dict):
+            raise QsatnetError(f"{origin}: a scenario is a table of keys, not {shorten(data)}")
         names = cls.field_names()
         unknown = [k for k in data if k not in names]
         if unknown:
             raise QsatnetError(
-                f"{origin}: unknown key '{unknown[0]}'; valid keys are {', '.join(names)}"
+                f"{origin}: unknown key {shorten(unknown[0])}; valid keys are {', '.join(names)}"
             )
         kwargs = dict(data)
         if "orbits" in kwargs:
-            kwargs["orbits"] = tuple(_parse_orbit(o, origin) for o in kwargs["orbits"])
+            items = kwargs["orbits"]
+            if not isinstance(items, (list, tuple)):
+                raise QsatnetError(
+                    f"{origin}: orbits = {shorten(items)} must be a list of planes, e.g. "
+                    "[[orbits]] tables with inclination_deg and count"
+                )
+            kwargs["orbits"] = tuple(_parse_orbit(o, origin) for o in items)
         types = {f.name: f.type for f in dataclasses.fields(cls)}
         for key, value in kwargs.items():
             if key == "orbits":
                 continue
             expected = types[key]
             if expected == "str" and not isinstance(value, str):
-                raise QsatnetError(f"{origin}: {key} = {value!r} must be a string")
+                raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be a string")
             if expected == "bool" and not isinstance(value, bool):
-                raise QsatnetError(f"{origin}: {key} = {value!r} must be true or false")
-            if expected == "float" and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                raise QsatnetError(f"{origin}: {key} = {value!r} must be a number")
+                raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be true or false")
+            if expected == "int" and not (isinstance(value, int) and not isinstance(value, bool)):
+                raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be a whole number")
+            if expected == "float" and not _is_real(value):
+                raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be a number")
+            if expected == "float" and not _is_finite(value):
+                raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be a finite number")
             if expected == "float":
                 kwargs[key] = float(value)
-        return cls(**kwargs)
+        try:
+            return cls(**kwargs)
+        except QsatnetError as exc:
+            raise QsatnetError(f"{origin}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
@@ -246,21 +386,67 @@ class Scenario:
             [[orbits]]
             inclination_deg = 53
             count = 22
+
+        Raises:
+            QsatnetError: a missing or unreadable file, text that is not UTF-8 or not TOML,
+                nesting too deep to parse, or a value :meth:`from_dict` rejects.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise QsatnetError(f"config file '{path}' does not exist; give the path of a TOML file")
+        label = shorten(str(path))
         try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
+            path = Path(path)
+            if not path.is_file():
+                raise QsatnetError(
+                    f"config file {label} does not exist; give the path of a TOML file"
+                )
+            raw = path.read_bytes()
+        except (OSError, ValueError) as exc:
+            if isinstance(exc, QsatnetError):
+                raise
+            raise QsatnetError(f"config file {label} cannot be read ({exc}); check the path") from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise QsatnetError(
+                f"config file {label} is not UTF-8 text (byte {exc.start}); save it as UTF-8 TOML"
+            ) from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise QsatnetError(f"{path}: not valid TOML ({exc}); fix the syntax") from None
-        return cls.from_dict(data, origin=str(path))
+            raise QsatnetError(
+                f"{label}: not valid TOML ({shorten(str(exc))}); fix the syntax"
+            ) from None
+        except RecursionError:
+            raise QsatnetError(
+                f"{label}: arrays or tables nested too deeply to read; a scenario needs at most "
+                "two levels ([[orbits]] tables)"
+            ) from None
+        return cls.from_dict(data, origin=label)
 
     def to_dict(self) -> dict[str, Any]:
         """A plain mapping that :meth:`from_dict` turns back into an equal scenario."""
         out = dataclasses.asdict(self)
         out["orbits"] = [dataclasses.asdict(o) for o in self.orbits]
         return out
+
+
+def _as_plane(item: Any) -> OrbitPlane:
+    """An :class:`OrbitPlane`, or a ``(inclination_deg, count[, raan_deg])`` sequence as one."""
+    if isinstance(item, OrbitPlane):
+        return item
+    if isinstance(item, (list, tuple)) and len(item) in (2, 3):
+        return OrbitPlane(*item)
+    raise QsatnetError(
+        f"orbit {shorten(item)} is malformed; give OrbitPlane(inclination_deg, count, raan_deg) "
+        "or an (inclination_deg, count) pair"
+    )
+
+
+def _orbit_number(value: Any, key: str, origin: str) -> Any:
+    if not _is_real(value):
+        raise QsatnetError(f"{origin}: orbit {key} = {shorten(value)} must be a number")
+    if not _is_finite(value):
+        raise QsatnetError(f"{origin}: orbit {key} = {shorten(value)} must be a finite number")
+    return value
 
 
 def _parse_orbit(item: Any, origin: str) -> OrbitPlane:
@@ -270,17 +456,21 @@ def _parse_orbit(item: Any, origin: str) -> OrbitPlane:
         return OrbitPlane.parse(item)
     if isinstance(item, dict):
         allowed = {"inclination_deg", "count", "raan_deg"}
-        unknown = set(item) - allowed
+        unknown = set(map(str, item)) - allowed
         if unknown:
             raise QsatnetError(
-                f"{origin}: unknown orbit key '{sorted(unknown)[0]}'; "
+                f"{origin}: unknown orbit key {shorten(sorted(unknown)[0])}; "
                 "valid keys are inclination_deg, count, raan_deg"
             )
         if "inclination_deg" not in item or "count" not in item:
             raise QsatnetError(f"{origin}: an orbit needs inclination_deg and count")
-        return OrbitPlane(float(item["inclination_deg"]), item["count"], float(item.get("raan_deg", 0.0)))
-    if isinstance(item, (list, tuple)) and len(item) in (2, 3):
-        return OrbitPlane(float(item[0]), item[1], float(item[2]) if len(item) == 3 else 0.0)
-    raise QsatnetError(
-        f"{origin}: orbit {item!r} is malformed; use {{inclination_deg = 53, count = 22}}"
-    )
+        values = [item["inclination_deg"], item["count"], item.get("raan_deg", 0.0)]
+    elif isinstance(item, (list, tuple)) and len(item) in (2, 3):
+        values = list(item) + ([0.0] if len(item) == 2 else [])
+    else:
+        raise QsatnetError(
+            f"{origin}: orbit {shorten(item)} is malformed; use {{inclination_deg = 53, count = 22}}"
+        )
+    inc = float(_orbit_number(values[0], "inclination_deg", origin))
+    raan = float(_orbit_number(values[2], "raan_deg", origin))
+    return OrbitPlane(inc, _orbit_number(values[1], "count", origin), raan)

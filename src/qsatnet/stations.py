@@ -28,7 +28,8 @@ import numpy as np
 import shapely
 import shapely.geometry
 
-from qsatnet.errors import QsatnetError
+from qsatnet.errors import QsatnetError, shorten
+from qsatnet.scenario import MAX_STATIONS
 
 __all__ = [
     "Stations",
@@ -51,6 +52,9 @@ _BATCH_SIZE = 4096
 _MAX_BATCHES = 1000
 _CSV_REQUIRED = ("name", "lat_deg", "lon_deg")
 _CSV_OPTIONAL = ("altitude_m",)
+# Station heights: the shore of the Dead Sea (-430 m) to above the highest observatories (the
+# model's atmosphere starts at the station; an altitude of -6371000 m would put it at the centre).
+ALTITUDE_RANGE_M = (-500.0, 9000.0)
 
 
 def _read_only_floats(values: Any) -> np.ndarray:
@@ -102,16 +106,21 @@ class Stations:
             if not np.all(np.isfinite(array)):
                 i = int(np.flatnonzero(~np.isfinite(array))[0])
                 raise QsatnetError(
-                    f"stations: {label} of '{names[i]}' is {array[i]}; give a finite number"
+                    f"stations: {label} of {shorten(names[i])} is {array[i]}; give a finite number"
                 )
         _check_range(names, lat, "lat_deg", -90.0, 90.0)
         _check_range(names, lon, "lon_deg", -180.0, 180.0)
+        _check_range(names, alt, "altitude_m", *ALTITUDE_RANGE_M)
+        if n > MAX_STATIONS:
+            raise QsatnetError(
+                f"stations: {n} stations are above the limit of {MAX_STATIONS}; give fewer stations"
+            )
         seen: set[str] = set()
         for name in names:
             if not name.strip():
                 raise QsatnetError("stations: a station has an empty name; name every station")
             if name in seen:
-                raise QsatnetError(f"stations: name '{name}' is repeated; give unique names")
+                raise QsatnetError(f"stations: name {shorten(name)} is repeated; give unique names")
             seen.add(name)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "lat_deg", lat)
@@ -210,16 +219,20 @@ def _check_range(names, values: np.ndarray, label: str, low: float, high: float)
     if bad.size:
         i = int(bad[0])
         raise QsatnetError(
-            f"stations: {label} of '{names[i]}' is {values[i]}, outside [{low:g}, {high:g}]"
+            f"stations: {label} of {shorten(names[i])} is {values[i]}, outside [{low:g}, {high:g}]"
         )
 
 
 def _check_count(count: Any, available: int | None = None) -> int:
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
-        raise QsatnetError(f"station count {count!r} is not an integer; give a whole number >= 1")
-    if count < 1 or (available is not None and count > available):
-        upper = f"in [1, {available}]" if available is not None else ">= 1"
-        raise QsatnetError(f"station count {count} is out of range; give a number {upper}")
+        raise QsatnetError(
+            f"station count {shorten(count)} is not an integer; give a whole number >= 1"
+        )
+    upper = MAX_STATIONS if available is None else min(available, MAX_STATIONS)
+    if count < 1 or count > upper:
+        raise QsatnetError(
+            f"station count {shorten(count)} is out of range; give a number in [1, {upper}]"
+        )
     return int(count)
 
 
@@ -386,7 +399,8 @@ def load_station_csv(path: str | os.PathLike[str]) -> Stations:
             a name already used. The message names the file and line, e.g.
             ``stations.csv line 4: lat_deg 'abc' is not a number; give degrees in [-90, 90]``.
     """
-    label = os.fspath(path)
+    source = os.fspath(path)
+    label = shorten(source)[1:-1] if isinstance(source, str) else shorten(source)
     try:
         with open(path, encoding="utf-8-sig", newline="") as f:
             text = f.read()
@@ -397,8 +411,9 @@ def load_station_csv(path: str | os.PathLike[str]) -> Stations:
         ) from None
     except UnicodeDecodeError as exc:
         raise QsatnetError(f"{label}: not UTF-8 text ({exc.reason}); save it as UTF-8") from None
-    except OSError as exc:
-        raise QsatnetError(f"station file {label} cannot be read: {exc.strerror}") from None
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise QsatnetError(f"station file {label} cannot be read: {reason}") from None
 
     reader = csv.reader(io.StringIO(text))
     header: list[str] | None = None
@@ -430,21 +445,23 @@ def load_station_csv(path: str | os.PathLike[str]) -> Stations:
                     quote = f" (a quoted field runs on to line {reader.line_num}: close its quote)"
                 raise QsatnetError(
                     f"{label} line {line}: {len(fields)} fields but the header has "
-                    f"{len(header)} ({','.join(header)}){quote}; give one value per column"
+                    f"{len(header)} ({shorten(','.join(header))}){quote}; give one value per column"
                 )
             name = fields[columns["name"]]
             if not name:
                 raise QsatnetError(f"{label} line {line}: empty name; name every station")
             if name in first_line:
                 raise QsatnetError(
-                    f"{label} line {line}: name '{name}' already used on line "
+                    f"{label} line {line}: name {shorten(name)} already used on line "
                     f"{first_line[name]}; give every station a unique name"
                 )
             lat_value = _number(label, line, "lat_deg", fields[columns["lat_deg"]], -90.0, 90.0)
             lon_value = _number(label, line, "lon_deg", fields[columns["lon_deg"]], -180.0, 180.0)
             alt_value = 0.0
             if "altitude_m" in columns:
-                alt_value = _number(label, line, "altitude_m", fields[columns["altitude_m"]])
+                alt_value = _number(
+                    label, line, "altitude_m", fields[columns["altitude_m"]], *ALTITUDE_RANGE_M
+                )
             first_line[name] = line
             names.append(name)
             lat.append(lat_value)
@@ -459,7 +476,7 @@ def load_station_csv(path: str | os.PathLike[str]) -> Stations:
         )
     if not names:
         raise QsatnetError(f"{label} has a header but no stations; add one station per line")
-    return Stations(tuple(names), np.array(lat), np.array(lon), np.array(alt), source=label)
+    return Stations(tuple(names), np.array(lat), np.array(lon), np.array(alt), source=source)
 
 
 def _parse_header(label: str, line: int, header: list[str]) -> dict[str, int]:
@@ -468,19 +485,19 @@ def _parse_header(label: str, line: int, header: list[str]) -> dict[str, int]:
     for i, column in enumerate(header):
         if column in columns:
             raise QsatnetError(
-                f"{label} line {line}: column '{column}' appears twice in the header"
+                f"{label} line {line}: column {shorten(column)} appears twice in the header"
             )
         columns[column] = i
     unknown = [c for c in header if c not in _CSV_REQUIRED + _CSV_OPTIONAL]
     missing = [c for c in _CSV_REQUIRED if c not in columns]
     if missing and len(unknown) == len(header):
         raise QsatnetError(
-            f"{label} line {line}: no header found (got {','.join(header)}); "
+            f"{label} line {line}: no header found (got {shorten(','.join(header))}); "
             f"make the first line {expected}"
         )
     if unknown:
         raise QsatnetError(
-            f"{label} line {line}: unknown column(s) {', '.join(repr(c) for c in unknown)}; "
+            f"{label} line {line}: unknown column(s) {', '.join(shorten(c, 60) for c in unknown[:5])}; "
             f"the columns are {expected}"
         )
     if missing:
@@ -493,19 +510,26 @@ def _parse_header(label: str, line: int, header: list[str]) -> dict[str, int]:
 def _number(
     label: str, line: int, column: str, text: str, low: float = -math.inf, high: float = math.inf
 ) -> float:
-    unit = "metres" if column == "altitude_m" else f"degrees in [{low:g}, {high:g}]"
+    unit = f"metres in [{low:g}, {high:g}]" if column == "altitude_m" else (
+        f"degrees in [{low:g}, {high:g}]"
+    )
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not math.isfinite(value):
-        raise QsatnetError(f"{label} line {line}: {column} '{text}' is not a number; give {unit}")
+        raise QsatnetError(
+            f"{label} line {line}: {column} {shorten(text)} is not a number; give {unit}"
+        )
     if not low <= value <= high:
         hint = "give degrees, south negative"
         if column == "lon_deg":
             hint = "give degrees, west negative (subtract 360 from longitudes above 180)"
+        if column == "altitude_m":
+            hint = "give the height above sea level in metres"
         raise QsatnetError(
-            f"{label} line {line}: {column} {text} is outside [{low:g}, {high:g}]; {hint}"
+            f"{label} line {line}: {column} {shorten(text)[1:-1]} is outside "
+            f"[{low:g}, {high:g}]; {hint}"
         )
     return value
 
@@ -533,5 +557,5 @@ def load_stations(spec: str, seed: int = 0, count: int = _DEFAULT_COUNT) -> Stat
     if str(spec).lower().endswith(".csv") or os.path.isfile(spec):
         return load_station_csv(spec)
     raise QsatnetError(
-        f"unknown station set '{spec}'; use population, random-land or a CSV file path"
+        f"unknown station set {shorten(spec)}; use population, random-land or a CSV file path"
     )

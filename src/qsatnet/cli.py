@@ -9,10 +9,23 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 
-from qsatnet.errors import QsatnetError
+from qsatnet.errors import MAX_ECHO_CHARS, QsatnetError, shorten
+from qsatnet.scenario import MAX_BUDGET, MAX_SATELLITES, MAX_SEED
+
+# Worker processes one run may start.
+MAX_WORKERS = 256
+# Seeds per cell of a study.
+MAX_STUDY_SEEDS = 1000
+# Finest brute-force step: 18,000 simulations over [0, 180] deg.
+MIN_STEP_DEG = 0.01
+# Kernel compilation on a cold cache (measured, 2 cores: README, Quick start).
+COMPILE_S = 70
+# Longest error line the command line prints.
+_MAX_MESSAGE_CHARS = 4 * MAX_ECHO_CHARS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -22,19 +35,56 @@ class _Parser(argparse.ArgumentParser):
         raise QsatnetError(f"{self.prog}: {message}; see '{self.prog} --help'")
 
 
+def _whole(low: int | None, high: int | None, fix: str):
+    """An argparse type: a whole number in [low, high] (a bound left None is the library's)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{shorten(text)} is not a whole number; {fix}"
+            ) from None
+        if (low is not None and value < low) or (high is not None and value > high):
+            span = f"[{'-inf' if low is None else low}, {'inf' if high is None else high}]"
+            raise argparse.ArgumentTypeError(f"{shorten(value)} is outside {span}; {fix}")
+        return value
+
+    return parse
+
+
+def _real(text: str) -> float:
+    """An argparse type: a number (its range is the library's to check)."""
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{shorten(text)} is not a number") from None
+
+
+def _one_line(message: str) -> str:
+    """``message`` with unprintable characters escaped and its length bounded."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+    if len(text) > _MAX_MESSAGE_CHARS:
+        head = _MAX_MESSAGE_CHARS * 3 // 4
+        text = f"{text[:head]}...{text[-(_MAX_MESSAGE_CHARS - head - 3):]}"
+    return text
+
+
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("scenario")
     g.add_argument("--config", metavar="FILE.toml", help="scenario TOML file; flags override it")
     g.add_argument("--stations", metavar="SET", help="population (default), random-land or FILE.csv")
-    g.add_argument("--station-seed", type=int, metavar="N", help="seed of the random-land draw (0)")
+    g.add_argument("--station-seed", type=_whole(0, MAX_SEED, "give a seed >= 0"), metavar="N",
+                   help="seed of the random-land draw (0)")
     g.add_argument(
         "--orbit", action="append", metavar="INC_DEG:COUNT[:RAAN_DEG]",
         help="an orbital plane; repeat for several (default: 30,60,90,120,150 deg x 20)",
     )
-    g.add_argument("--altitude-km", type=float, metavar="KM", help="orbit altitude (550)")
-    g.add_argument("--duration-h", type=float, metavar="H", help="simulated time (24)")
-    g.add_argument("--step-s", type=float, metavar="S", help="sample spacing (30)")
-    g.add_argument("--min-elevation-deg", type=float, metavar="DEG", help="visibility threshold (20)")
+    g.add_argument("--altitude-km", type=_real, metavar="KM", help="orbit altitude (550)")
+    g.add_argument("--duration-h", type=_real, metavar="H", help="simulated time (24)")
+    g.add_argument("--step-s", type=_real, metavar="S", help="sample spacing (30)")
+    g.add_argument("--min-elevation-deg", type=_real, metavar="DEG",
+                   help="visibility threshold (20)")
     g.add_argument(
         "--scheduler", metavar="NAME",
         help="greedy-backoff (default), global-greedy or exact",
@@ -67,10 +117,70 @@ def scenario_from_args(args: argparse.Namespace):
     return base.replace(**changes) if changes else base
 
 
-def _cmd_simulate(args) -> int:
-    from qsatnet.simulation import simulate
+def _kernels_cold() -> bool:
+    """Whether numba's on-disk cache holds no compiled kernel of some qsatnet module.
 
-    result = simulate(scenario_from_args(args))
+    Reads the cache index of every cached kernel of the modules a simulation imports (an index
+    whose source stamp no longer matches reads as empty, as numba itself treats it). Any
+    failure to read counts as warm: the notice is a courtesy, never an error.
+    """
+    try:
+        import qsatnet.simulation  # noqa: F401 - imports every module with kernels it uses
+        from numba.core.registry import CPUDispatcher
+
+        for name, module in list(sys.modules.items()):
+            if not name.startswith("qsatnet.") or module is None:
+                continue
+            kernels = [
+                v for v in vars(module).values()
+                if isinstance(v, CPUDispatcher) and getattr(v, "__module__", None) == name
+                and hasattr(getattr(v, "_cache", None), "_cache_file")
+            ]
+            if kernels and not any(k._cache._cache_file._load_index() for k in kernels):
+                return True
+    except Exception:
+        return False
+    return False
+
+
+_NOTICE_SHOWN = False
+
+
+def _compile_notice() -> None:
+    """Say once on stderr that the kernels are being compiled, when the cache is cold."""
+    global _NOTICE_SHOWN
+    if not _NOTICE_SHOWN and _kernels_cold():
+        _NOTICE_SHOWN = True
+        print(f"qsatnet: compiling kernels once, about {COMPILE_S} s "
+              "(later runs start at once)", file=sys.stderr, flush=True)
+
+
+def _sample_bar():
+    """A tqdm progress callback (samples done, total) on stderr, shown after 2 s on a terminal."""
+    from tqdm import tqdm
+
+    bar = None
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc="simulate", unit="sample", leave=False, delay=2.0,
+                       disable=None, file=sys.stderr)
+        bar.n = done
+        bar.refresh()
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def _cmd_simulate(args) -> int:
+    from qsatnet.simulation import check_size, scenario_stations, simulate
+
+    scenario = scenario_from_args(args)
+    check_size(scenario.n_satellites, len(scenario_stations(scenario)))
+    _compile_notice()
+    result = simulate(scenario, progress=_sample_bar())
     if args.json:
         print(json.dumps(result.summary()))
     else:
@@ -123,16 +233,37 @@ def _executor(args):
     from qsatnet.runs.executors import make_executor
 
     if getattr(args, "dask", None):
+        _require_dask()
         from qsatnet.runs.dask_executor import make_dask_executor
 
         return make_dask_executor(args.dask)
     return make_executor(args.workers or 1)
 
 
+def _require_dask() -> None:
+    """Refuse --dask, naming the install command, when the dask extra is missing."""
+    try:
+        import dask  # noqa: F401
+        import distributed  # noqa: F401
+    except ImportError as exc:
+        missing = getattr(exc, "name", None) or "dask"
+        raise QsatnetError(
+            f"--dask needs the dask extra ({missing} is not installed); install it with "
+            "pip install \"qsatnet[dask]\" (or pip install -e \".[dask]\" in a clone)"
+        ) from None
+
+
 def _batch_size(args, executor) -> int:
     # One point per worker unless --workers says otherwise; results depend on it, not on where
     # the evaluations run.
     return args.workers or executor.workers
+
+
+def _check_stations(scenario) -> None:
+    """Load the scenario's stations (bad files fail here) and check the size of its simulations."""
+    from qsatnet.simulation import check_size, scenario_stations
+
+    check_size(scenario.n_satellites, len(scenario_stations(scenario)))
 
 
 def _open_store(path: str):
@@ -150,7 +281,9 @@ def _cmd_optimize(args) -> int:
         batch_size=args.workers or 1, min_sats=args.min_sats, allocation=args.allocation,
     )
     config.space(scenario.n_satellites)  # validate D, min_sats, allocation before any work
+    _check_stations(scenario)
     executor = _executor(args)
+    _compile_notice()
     config = dataclasses.replace(config, batch_size=_batch_size(args, executor))
     try:
         with _open_store(args.store) as store:
@@ -168,7 +301,25 @@ def _cmd_baseline(args) -> int:
     scenario = scenario_from_args(args)
     if args.kind == "equispaced" and args.orbits is None:
         raise QsatnetError("baseline equispaced needs --orbits D, e.g. --orbits 3")
+    if args.kind == "brute-force" and args.orbits not in (None, 1):
+        raise QsatnetError(
+            f"baseline brute-force sweeps one plane, so --orbits {args.orbits} does not apply; "
+            "drop --orbits (or give --orbits 1), or use baseline equispaced "
+            f"--orbits {args.orbits} or optimize --orbits {args.orbits}"
+        )
+    if args.kind == "equispaced" and not 1 <= args.orbits <= scenario.n_satellites:
+        raise QsatnetError(
+            f"--orbits {args.orbits} is outside [1, {scenario.n_satellites}] (one plane at least, "
+            "at most one per satellite); give e.g. --orbits 3"
+        )
+    if not MIN_STEP_DEG <= args.step_deg <= 180.0:
+        raise QsatnetError(
+            f"--step-deg {args.step_deg!r} is outside [{MIN_STEP_DEG}, 180]; the brute-force "
+            "sweep takes 180 / step simulations (1 deg is the published grid)"
+        )
+    _check_stations(scenario)
     executor = _executor(args)
+    _compile_notice()
     try:
         with _open_store(args.store) as store:
             summary = baseline(scenario, args.kind, store, n_planes=args.orbits or 1,
@@ -228,11 +379,20 @@ def _cmd_runs(args) -> int:
     return 0
 
 
-def _csv(text: str, kind=str) -> tuple:
+def _csv(flag: str, text: str | None, kind=str, example: str = "") -> tuple | None:
+    """The values of a comma list flag, or None if the flag is absent; an empty list is an error."""
+    if text is None:
+        return None
     try:
-        return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+        values = tuple(kind(v.strip()) for v in text.split(",") if v.strip())
     except ValueError:
-        raise QsatnetError(f"'{text}' is not a comma list of {kind.__name__} values") from None
+        raise QsatnetError(
+            f"{flag} {shorten(text)} is not a comma list of {kind.__name__} values, "
+            f"e.g. {flag} {example}"
+        ) from None
+    if not values:
+        raise QsatnetError(f"{flag} {shorten(text)} lists nothing; give e.g. {flag} {example}")
+    return values
 
 
 def _cmd_study(args) -> int:
@@ -240,12 +400,17 @@ def _cmd_study(args) -> int:
     from qsatnet.study import StudyConfig, run_study
 
     changes = {
-        "stations": _csv(args.stations) if args.stations else None,
-        "orbits": _csv(args.orbits, int) if args.orbits else None,
-        "methods": _csv(args.methods) if args.methods else None,
+        "stations": _csv("--stations", args.stations, example="population,random-land"),
+        "orbits": _csv("--orbits", args.orbits, int, example="1,2,3,5"),
+        "methods": _csv("--methods", args.methods, example="bo-lcb,ga"),
         "seeds": args.seeds,
         "budget": args.budget,
     }
+    for value in changes["stations"] or ():
+        _check_text("--stations", value)
+    for value in changes["orbits"] or ():
+        if not 1 <= value <= 1000:
+            raise QsatnetError(f"--orbits value {value} is outside [1, 1000]; give e.g. 1,2,3,5")
     executor = _executor(args)
     changes["batch_size"] = _batch_size(args, executor)
     if args.quick:
@@ -253,6 +418,7 @@ def _cmd_study(args) -> int:
     else:
         config = StudyConfig(**{k: v for k, v in changes.items() if v is not None})
     bar = _progress_bar("study")
+    _compile_notice()
     try:
         summaries = run_study(args.out, config, executor=executor,
                               progress=lambda done, total, label: bar(done, total, None),
@@ -287,25 +453,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("stations", help="print a station set as name,lat_deg,lon_deg")
     p.add_argument("set", metavar="SET", help="population, random-land or FILE.csv")
-    p.add_argument("--station-seed", type=int, default=0, metavar="N")
+    p.add_argument("--station-seed", type=_whole(0, MAX_SEED, "give a seed >= 0"), default=0,
+                   metavar="N")
     p.set_defaults(func=_cmd_stations)
 
     p = sub.add_parser("optimize", help="search constellations with an optimiser (resumable)")
     p.add_argument("--method", required=True, metavar="NAME", help="bo-lcb, bo-ei, ga or random")
-    p.add_argument("--orbits", type=int, required=True, metavar="D", help="number of planes")
-    p.add_argument("--budget", type=int, default=1200, help="optimiser iterations (1200)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--orbits", type=_ORBITS, required=True, metavar="D", help="number of planes")
+    p.add_argument("--budget", type=_BUDGET, default=1200, help="optimiser iterations (1200)")
+    p.add_argument("--seed", type=_whole(0, MAX_SEED, "give a seed >= 0"), default=0)
     _add_run_flags(p)
     p.add_argument("--allocation", default="penalty", help="penalty (published) or largest-remainder")
-    p.add_argument("--min-sats", type=int, default=0, metavar="N", help="least satellites per plane")
+    p.add_argument("--min-sats", type=_whole(0, MAX_SATELLITES, "give a count >= 0"), default=0,
+                   metavar="N", help="least satellites per plane")
     p.add_argument("--json", action="store_true")
     _add_scenario_flags(p)
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("baseline", help="equispaced or brute-force baseline (resumable)")
     p.add_argument("kind", choices=("equispaced", "brute-force"))
-    p.add_argument("--orbits", type=int, metavar="D", help="planes (equispaced)")
-    p.add_argument("--step-deg", type=float, default=1.0, help="inclination step (brute-force)")
+    p.add_argument("--orbits", type=_ORBITS, metavar="D",
+                   help="planes (equispaced); brute-force sweeps one plane")
+    p.add_argument("--step-deg", type=_real, default=1.0, help="inclination step (brute-force)")
     _add_run_flags(p)
     p.add_argument("--json", action="store_true")
     _add_scenario_flags(p)
@@ -316,9 +485,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stations", metavar="LIST", help="station sets (population,random-land)")
     p.add_argument("--orbits", metavar="LIST", help="values of D (1,2,3,5)")
     p.add_argument("--methods", metavar="LIST", help="optimisers (bo-lcb,bo-ei,ga,random)")
-    p.add_argument("--seeds", type=int, metavar="N", help="seeds per cell (1)")
-    p.add_argument("--budget", type=int, metavar="N", help="iterations per cell (1200)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (1)")
+    p.add_argument("--seeds", type=_whole(1, MAX_STUDY_SEEDS, "give a count >= 1"), metavar="N",
+                   help="seeds per cell (1)")
+    p.add_argument("--budget", type=_BUDGET, metavar="N", help="iterations per cell (1200)")
+    p.add_argument("--workers", type=_WORKERS, metavar="N", help=_WORKERS_HELP)
     p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address, or local:N")
     p.add_argument("--quick", action="store_true", help="small preset: budget 60, one seed")
     p.set_defaults(func=_cmd_study)
@@ -334,11 +504,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Lower bounds of D and budget are the library's (DesignSpace, OptimizeConfig, StudyConfig).
+_ORBITS = _whole(None, MAX_SATELLITES, "give a number of planes >= 1")
+_BUDGET = _whole(None, MAX_BUDGET, "give a number of iterations >= 1")
+_WORKERS = _whole(1, MAX_WORKERS, "give a number of worker processes >= 1")
+_WORKERS_HELP = (
+    "worker processes, and points per optimiser step (1); random search gives the same run for "
+    "any N; ga gives the same run for N = 1, 5 or 25 (dividing its generation of 25) and may "
+    "differ for other N; bo-lcb and bo-ei propose N points per step, so their run differs by "
+    "design"
+)
+
+# Flags whose value is a path or a name that ends up in a store, a report or on the terminal.
+_TEXT_FLAGS = {"config": "--config", "store": "--store", "out": "--out", "dir": "DIR",
+               "run": "--run", "set": "SET"}
+
+
+def _check_text(flag: str, value: str) -> None:
+    from qsatnet.scenario import check_text
+
+    check_text(flag, value, "use a name of printable UTF-8 characters")
+
+
 def _add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--store", default="runs.sqlite", metavar="FILE", help="run store (runs.sqlite)")
     p.add_argument("--run", metavar="NAME", help="run name (default: from method, D, stations, seed)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes, and points per optimiser step (1)")
+    p.add_argument("--workers", type=_WORKERS, metavar="N", help=_WORKERS_HELP)
     p.add_argument("--dask", metavar="ADDRESS",
                    help="run evaluations on a Dask cluster: tcp://host:8786, or local:N")
 
@@ -347,9 +538,14 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     try:
         args = build_parser().parse_args(argv)
+        for attr, flag in _TEXT_FLAGS.items():
+            if getattr(args, attr, None) is not None:
+                _check_text(flag, getattr(args, attr))
+        if isinstance(getattr(args, "stations", None), str) and args.command != "study":
+            _check_text("--stations", args.stations)
         return args.func(args)
     except QsatnetError as exc:
-        print(f"qsatnet: error: {exc}", file=sys.stderr)
+        print(f"qsatnet: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("qsatnet: interrupted; everything finished so far is kept", file=sys.stderr)
@@ -358,4 +554,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """Console-script entry point."""
-    sys.exit(main())
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader went away (`qsatnet runs | head -1`): stop quietly as Unix tools do, with
+        # the status a shell reports for a tool ended by SIGPIPE (128 + 13). Point stdout at
+        # /dev/null so that the interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 141
+    sys.exit(code)

@@ -22,7 +22,7 @@ from qsatnet.errors import QsatnetError, shorten
 SCHEDULER_NAMES = ("greedy-backoff", "global-greedy", "exact")
 NORMALIZATIONS = ("physical", "legacy")
 
-# --- limits on the work of one simulation (README, Errors) ---
+# --- limits on the work of one run (README, Errors) ---
 # Samples of one simulated run: ~694 days at the default 30 s step. The scheduled links of a
 # sample are kept until the end (~32 bytes each, at most one per satellite), so memory grows with
 # the sample count; 2 million samples of the reference constellation take ~3 GB at most.
@@ -31,6 +31,8 @@ MAX_SAMPLES = 2_000_000
 MAX_SATELLITES = 100_000
 # Stations of one set (random-land draws, CSV files).
 MAX_STATIONS = 100_000
+# Optimiser iterations of one run (the published runs use 1200).
+MAX_BUDGET = 1_000_000
 # Largest whole number a seed may be: seeds are stored as SQLite INTEGER (signed 64 bit).
 MAX_SEED = 2**63 - 1
 # Longest stations specification (a set name or a CSV path).

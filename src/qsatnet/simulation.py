@@ -9,7 +9,9 @@ scheduled links. The metrics are computed from the scheduled links at the end.
 from __future__ import annotations
 
 import os
+import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -40,6 +42,10 @@ _SAMPLES_PER_CHUNK = 360
 _MAX_LINKS_PER_CHUNK = 2_000_000
 # Samples probed for their link count before the chunk size is chosen.
 _PROBE_SAMPLES = 8
+# Satellites x stations of one simulation: the visibility test of a sample is that product, so
+# the limit bounds the time and memory of one sample (a 10,000-satellite shell over 1,000
+# stations is at the limit).
+MAX_SATELLITE_STATIONS = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -269,7 +275,11 @@ def candidate_links(scenario: Scenario, stations: Stations, t_s: np.ndarray, con
 
 
 def simulate(
-    scenario: Scenario, stations: Stations | None = None, *, threads: int | None = None
+    scenario: Scenario,
+    stations: Stations | None = None,
+    *,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
     """Simulate one day of the scenario and schedule every sample.
 
@@ -279,12 +289,19 @@ def simulate(
         threads: threads that process chunks of samples at once; by default
             :func:`thread_count` (``QSATNET_THREADS``, else every usable core). The result does
             not depend on it.
+        progress: called as ``progress(samples_done, samples_total)`` after each chunk of
+            samples (from the thread that finished it, one call at a time); the result does not
+            depend on it.
 
     Returns:
         The frozen :class:`SimulationResult`.
+
+    Raises:
+        QsatnetError: satellites x stations above :data:`MAX_SATELLITE_STATIONS`.
     """
     start = time.perf_counter()
     stations = stations if stations is not None else scenario_stations(scenario)
+    check_size(scenario.n_satellites, len(stations))
     const = Constellation.from_planes(scenario.orbits, scenario.altitude_km)
     n_sat, n_sta = const.n_satellites, len(stations)
     t_all = time_grid_s(scenario.duration_s, scenario.step_s)
@@ -327,14 +344,41 @@ def simulate(
         return t, s, a, b, r, fid
 
     starts = range(0, n_t, per_chunk)
+    chunk = run_chunk if progress is None else _reporting(run_chunk, per_chunk, n_t, progress)
     if n_threads == 1 or len(starts) == 1:
-        parts = [run_chunk(lo) for lo in starts]
+        parts = [chunk(lo) for lo in starts]
     else:
         # The compiled kernels release the GIL; map keeps the chunks in time order.
         with ThreadPoolExecutor(max_workers=min(n_threads, len(starts))) as pool:
-            parts = list(pool.map(run_chunk, starts))
+            parts = list(pool.map(chunk, starts))
     t, s, a, b, r, fid = (np.concatenate([part[i] for part in parts]) for i in range(6))
     return _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start)
+
+
+def check_size(n_satellites: int, n_stations: int) -> None:
+    """Refuse a simulation whose satellites x stations exceed :data:`MAX_SATELLITE_STATIONS`."""
+    if n_satellites * n_stations > MAX_SATELLITE_STATIONS:
+        raise QsatnetError(
+            f"{n_satellites} satellites x {n_stations} stations = {n_satellites * n_stations} is "
+            f"above the limit of {MAX_SATELLITE_STATIONS} satellites x stations per simulation; "
+            "give fewer satellites or stations"
+        )
+
+
+def _reporting(run_chunk, per_chunk: int, n_t: int, progress) -> Callable:
+    """``run_chunk`` that then reports the samples done so far to ``progress``."""
+    lock = threading.Lock()
+    done = 0
+
+    def wrapped(lo: int) -> tuple:
+        nonlocal done
+        out = run_chunk(lo)
+        with lock:
+            done += min(per_chunk, n_t - lo)
+            progress(done, n_t)
+        return out
+
+    return wrapped
 
 
 def _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start) -> SimulationResult:

@@ -21,7 +21,7 @@ import numpy as np
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
-from qsatnet.scenario import Scenario
+from qsatnet.scenario import MAX_BUDGET, MAX_SEED, Scenario
 from qsatnet.search.baselines import brute_force_trials, equispaced_trials
 from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
 from qsatnet.search.optimizers import METHODS, make_optimizer
@@ -62,7 +62,17 @@ class OptimizeConfig:
             raise QsatnetError(f"unknown method '{self.method}'; use one of {', '.join(METHODS)}")
         if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
             raise QsatnetError(f"--budget {self.budget} must be a whole number >= 1")
-        if self.batch_size < 1:
+        if self.budget > MAX_BUDGET:
+            raise QsatnetError(
+                f"--budget {self.budget} is above the limit of {MAX_BUDGET} iterations per run"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
+            0 <= self.seed <= MAX_SEED
+        ):
+            raise QsatnetError(f"--seed {self.seed} must be a whole number in [0, 2**63 - 1]")
+        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or (
+            self.batch_size < 1
+        ):
             raise QsatnetError(f"batch size {self.batch_size} must be >= 1")
         if not self.penalty < 0:
             raise QsatnetError(f"penalty {self.penalty} must be negative")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qsatnet.errors import QsatnetError
+from qsatnet.errors import QsatnetError, shorten
 
 ALLOCATIONS = ("penalty", "largest-remainder")
 INCLINATION_BOUNDS_DEG = (0.0, 180.0)
@@ -125,12 +125,16 @@ class DesignSpace:
     alr_bound: float = ALR_BOUNDS[1]
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_planes, bool) or not isinstance(self.n_planes, int) or self.n_planes < 1:
-            raise QsatnetError(f"number of orbits D = {self.n_planes} must be a whole number >= 1")
-        if not isinstance(self.n_total, int) or self.n_total < 1:
-            raise QsatnetError(f"number of satellites N = {self.n_total} must be >= 1")
-        if not isinstance(self.min_sats, int) or self.min_sats < 0:
-            raise QsatnetError(f"min_sats = {self.min_sats} must be a whole number >= 0")
+        for label, value, low in (("number of orbits D", self.n_planes, 1),
+                                  ("number of satellites N", self.n_total, 1),
+                                  ("min_sats", self.min_sats, 0)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise QsatnetError(f"{label} = {shorten(value)} must be a whole number >= {low}")
+        if self.n_planes > self.n_total:
+            raise QsatnetError(
+                f"number of orbits D = {shorten(self.n_planes)} is more than the N = "
+                f"{self.n_total} satellites to share; give D <= {self.n_total}"
+            )
         if self.min_sats * self.n_planes > self.n_total:
             raise QsatnetError(
                 f"min_sats = {self.min_sats} for {self.n_planes} planes exceeds N = {self.n_total}; "
@@ -140,7 +144,7 @@ class DesignSpace:
             raise QsatnetError(
                 f"unknown allocation '{self.allocation}'; use {' or '.join(ALLOCATIONS)}"
             )
-        if not self.alr_bound > 0:
+        if not (np.isfinite(self.alr_bound) and self.alr_bound > 0):
             raise QsatnetError(f"alr_bound = {self.alr_bound} must be positive")
 
     @property

@@ -43,7 +43,7 @@ _MAX_STATIONS_SPEC_CHARS = 4096
 # would overflow); each is wide enough for any real design.
 FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
     "altitude_km": (100.0, 100_000.0, True),  # Karman line to beyond GEO (35,786 km)
-    "duration_s": (0.0, 1e9, False),  # up to ~31.7 years; see MAX_SAMPLES too
+    "duration_s": (0.0, 1e12, False),  # MAX_SAMPLES is the limit that usually applies
     "step_s": (1e-3, 1e9, True),
     "min_elevation_deg": (0.0, 90.0, True),  # 90 itself is excluded below
     "wavelength_nm": (100.0, 100_000.0, True),  # ultraviolet to far infrared

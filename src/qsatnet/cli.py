@@ -23,7 +23,7 @@ MAX_STUDY_SEEDS = 1000
 # Finest brute-force step: 18,000 simulations over [0, 180] deg.
 MIN_STEP_DEG = 0.01
 # Kernel compilation on a cold cache (measured, 2 cores: README, Quick start).
-COMPILE_S = 70
+COMPILE_S = 80
 # Longest error line the command line prints.
 _MAX_MESSAGE_CHARS = 4 * MAX_ECHO_CHARS
 
@@ -159,15 +159,13 @@ def _sample_bar():
     """A tqdm progress callback (samples done, total) on stderr, shown after 2 s on a terminal."""
     from tqdm import tqdm
 
-    bar = None
+    # Made now, so that its clock (the delay, the rate) starts with the simulation.
+    bar = tqdm(total=None, desc="simulate", unit="sample", leave=False, delay=2.0,
+               disable=None, file=sys.stderr)
 
     def update(done: int, total: int) -> None:
-        nonlocal bar
-        if bar is None:
-            bar = tqdm(total=total, desc="simulate", unit="sample", leave=False, delay=2.0,
-                       disable=None, file=sys.stderr)
-        bar.n = done
-        bar.refresh()
+        bar.total = total
+        bar.update(done - bar.n)
         if done >= total:
             bar.close()
 

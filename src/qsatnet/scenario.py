@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -266,6 +267,8 @@ class Scenario:
                 )
         if not isinstance(self.j2, bool):
             raise QsatnetError(f"j2 = {shorten(self.j2)} must be true or false")
+        if isinstance(self.stations, os.PathLike):
+            object.__setattr__(self, "stations", os.fspath(self.stations))
         check_text(
             "stations", self.stations,
             "give population, random-land or the path of a CSV file",

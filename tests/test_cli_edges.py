@@ -18,7 +18,7 @@ def qsatnet(*argv, cwd=None, code=None, env=None):
     """Run ``python -m qsatnet ARGV`` (or ``python -c CODE``) and return the finished process."""
     cmd = [sys.executable, "-c", code] if code else [sys.executable, "-m", "qsatnet", *argv]
     start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, cwd=cwd, timeout=TIMEOUT_S,
+    proc = subprocess.run(cmd, check=False, capture_output=True, cwd=cwd, timeout=TIMEOUT_S,
                           env=None if env is None else {**os.environ, **env})
     proc.wall_s = time.perf_counter() - start
     return proc
@@ -71,7 +71,7 @@ def test_closed_output_pipe_through_head(tmp_path):
     proc = subprocess.run(
         f"'{sys.executable}' -m qsatnet stations population | head -1; "
         "echo \"status ${PIPESTATUS[0]}\"",
-        shell=True, executable="/bin/bash", capture_output=True, text=True, timeout=TIMEOUT_S,
+        shell=True, executable="/bin/bash", check=False, capture_output=True, text=True, timeout=TIMEOUT_S,
     )
     first, status = proc.stdout.splitlines()
     # 141 if head left before qsatnet wrote everything, 0 if the pipe buffer took it all first.
@@ -266,7 +266,8 @@ def test_names_and_paths_that_are_not_utf8_or_unprintable(tmp_path):
     ]
     for argv, fragment in cases:
         argv_bytes = [os.fsencode(a) for a in argv]
-        proc = subprocess.run([sys.executable, "-m", "qsatnet", *argv_bytes], capture_output=True,
+        proc = subprocess.run([sys.executable, "-m", "qsatnet", *argv_bytes], check=False,
+                              capture_output=True,
                               cwd=tmp_path, timeout=TIMEOUT_S)
         assert_one_line_error(proc, fragment)
     assert os.listdir(tmp_path) == []

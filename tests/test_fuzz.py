@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import qsatnet.cli as cli
+from qsatnet import cli
 from qsatnet.errors import QsatnetError
 from qsatnet.scenario import Scenario
 
@@ -72,7 +72,7 @@ def no_work(monkeypatch, tmp_path):
     monkeypatch.setattr(cli, "_executor", stop)
     monkeypatch.setattr(cli, "_open_store", stop)
     monkeypatch.setattr(cli, "_compile_notice", lambda: None, raising=False)
-    import qsatnet.simulation as simulation
+    from qsatnet import simulation
 
     monkeypatch.setattr(simulation, "simulate", stop)
     return Validated
@@ -87,7 +87,7 @@ def test_cli_parse_and_validate_never_raises(argv, no_work, capsys):
         code = 0  # valid as far as validation goes
     except SystemExit as exc:  # --help / --version
         code = exc.code
-    out, err = capsys.readouterr()
+    err = capsys.readouterr().err
     assert code in (0, 2), (argv, code, err)
     if code == 2:
         assert err.startswith("qsatnet: error: ") and err.count("\n") == 1, (argv, err)

@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-import qsatnet.cli as cli
+from qsatnet import cli
 from qsatnet.errors import QsatnetError, shorten
-from qsatnet.scenario import MAX_SAMPLES, FIELD_RANGES, OrbitPlane, Scenario
+from qsatnet.scenario import FIELD_RANGES, MAX_SAMPLES, OrbitPlane, Scenario
 from qsatnet.search.optimizers import make_optimizer
 from qsatnet.simulation import MAX_SATELLITE_STATIONS, check_size, simulate
 from qsatnet.stations import Stations
@@ -43,7 +43,7 @@ def test_every_range_edge_simulates_to_finite_numbers(name):
             result = simulate(scenario)
         except QsatnetError:
             continue
-        assert np.isfinite(result.rate_epr_per_s) and result.rate_epr_per_s >= 0, (name, value)
+        assert np.isfinite(result.rate_epr_per_s) and result.rate_epr_per_s >= 0, (name, changes)
 
 
 def test_values_beyond_the_ranges_are_refused():
@@ -85,7 +85,7 @@ def test_progress_callback_changes_nothing():
 def test_cold_cache_is_detected(tmp_path):
     # An empty NUMBA_CACHE_DIR is a cold cache for every kernel; nothing is compiled to find out.
     code = "import qsatnet.cli as c; print(c._kernels_cold())"
-    cold = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+    cold = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120,
                           env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
     assert cold.stdout.strip() == "True", cold.stderr
     simulate(TINY)  # compiles (or loads) the kernels of the default path into the cache

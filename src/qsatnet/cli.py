@@ -31,7 +31,7 @@ _MAX_MESSAGE_CHARS = 4 * MAX_ECHO_CHARS
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (exit code 2) instead of usage dumps."""
 
-    def error(self, message: str):  # noqa: D401 - argparse hook
+    def error(self, message: str):
         raise QsatnetError(f"{self.prog}: {message}; see '{self.prog} --help'")
 
 
@@ -125,8 +125,9 @@ def _kernels_cold() -> bool:
     failure to read counts as warm: the notice is a courtesy, never an error.
     """
     try:
-        import qsatnet.simulation  # noqa: F401 - imports every module with kernels it uses
         from numba.core.registry import CPUDispatcher
+
+        import qsatnet.simulation  # noqa: F401 - imports every module with kernels it uses
 
         for name, module in list(sys.modules.items()):
             if not name.startswith("qsatnet.") or module is None:
@@ -138,7 +139,7 @@ def _kernels_cold() -> bool:
             ]
             if kernels and not any(k._cache._cache_file._load_index() for k in kernels):
                 return True
-    except Exception:
+    except Exception:  # noqa: BLE001 - any failure means: no notice
         return False
     return False
 

@@ -29,7 +29,7 @@ def shorten(value: object, limit: int = MAX_ECHO_CHARS) -> str:
     """
     try:
         text = repr(value)
-    except Exception:  # a broken __repr__ must not hide the real error
+    except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
         text = f"<{type(value).__name__}>"
     if len(text) <= limit:
         return text

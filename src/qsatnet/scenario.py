@@ -198,6 +198,11 @@ class Scenario:
         scheduler: ``greedy-backoff``, ``global-greedy`` or ``exact``.
         j2: add J2 nodal precession of the RAAN (off by default, as in the reference).
         The remaining fields are the link, source and detection parameters of SPEC.md s.3-4.
+
+    Raises:
+        QsatnetError: a field of the wrong type, a number outside its :data:`FIELD_RANGES`
+            range, a step longer than the duration, more than :data:`MAX_SAMPLES` samples or
+            :data:`MAX_SATELLITES` satellites, or a stations name that is not printable UTF-8.
     """
 
     orbits: tuple[OrbitPlane, ...] = field(default_factory=_default_orbits)

@@ -33,6 +33,7 @@ def test_simulate_human_summary(capsys):
     code, out, _ = run(["simulate", *SHORT, "--orbit", "53:10", "--scheduler", "global-greedy"], capsys)
     assert code == 0
     assert "EPR pairs/s" in out and "10 satellites" in out and "global-greedy" in out
+    assert "(average over 1 h)" in out and "day average" not in out
 
 
 def test_simulate_config_and_flag_override(tmp_path, capsys):

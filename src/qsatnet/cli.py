@@ -188,7 +188,7 @@ def _cmd_simulate(args) -> int:
         print(
             f"{s['satellites']} satellites, {s['stations']} stations, {s['samples']} samples, "
             f"scheduler {s['scheduler']}\n"
-            f"  rate          {s['rate_epr_per_s']:.1f} EPR pairs/s (day average)\n"
+            f"  rate          {s['rate_epr_per_s']:.1f} EPR pairs/s ({_average_of(scenario)})\n"
             f"  mean fidelity {fid}\n"
             f"  coverage      {100 * s['coverage']:.1f}% of samples\n"
             f"  pairs served  {s['pairs_served']}\n"
@@ -196,6 +196,13 @@ def _cmd_simulate(args) -> int:
             f"  wall time     {s['wall_s']:.3f} s"
         )
     return 0
+
+
+def _average_of(scenario) -> str:
+    """What the printed rate is the average of: a day, or the simulated span."""
+    if scenario.duration_s == 86400.0:
+        return "day average"
+    return f"average over {scenario.duration_s / 3600.0:g} h"
 
 
 def _cmd_stations(args) -> int:

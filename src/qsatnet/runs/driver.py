@@ -28,7 +28,7 @@ import numpy as np
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
-from qsatnet.scenario import Scenario
+from qsatnet.scenario import MAX_BUDGET, Scenario
 from qsatnet.search.baselines import brute_force_trials, equispaced_trials
 from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
 from qsatnet.search.optimizers import METHODS, make_optimizer
@@ -80,11 +80,14 @@ class OptimizeConfig:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise QsatnetError(f"unknown method '{self.method}'; use one of {', '.join(METHODS)}")
-        if not _whole(self.budget) or not 1 <= self.budget < MAX_INT:
-            raise QsatnetError(f"--budget {_short(self.budget)} must be a whole number in [1, 2^63)")
+        if not _whole(self.budget) or not 1 <= self.budget <= MAX_BUDGET:
+            raise QsatnetError(
+                f"--budget {_short(self.budget)} must be a whole number in [1, {MAX_BUDGET}] "
+                "(the limit of iterations per run)"
+            )
         if not _whole(self.seed) or not 0 <= self.seed < MAX_INT:
             raise QsatnetError(f"--seed {_short(self.seed)} must be a whole number in [0, 2^63)")
-        if self.batch_size < 1:
+        if not _whole(self.batch_size) or self.batch_size < 1:
             raise QsatnetError(f"batch size {self.batch_size} must be >= 1")
         if not self.penalty < 0:
             raise QsatnetError(f"penalty {self.penalty} must be negative")

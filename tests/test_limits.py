@@ -110,15 +110,34 @@ def _drive(method, batch, budget=100, seed=3):
     opt = make_optimizer(method, BOX, seed=seed)
     asked = []
     while len(asked) < budget:
-        x = opt.ask(min(batch, budget - len(asked)))
+        # As the run driver does: a step never runs past the optimiser's ask limit.
+        x = opt.ask(min(batch, budget - len(asked), opt.ask_limit() or batch))
         opt.tell(x, -np.sum((x - [40.0, 100.0, 1.0]) ** 2 / np.array([180.0, 180.0, 10.0]) ** 2, axis=1))
         asked.extend(x)
     return np.array(asked)
 
 
-@pytest.mark.parametrize("batch", [5, 25])
-def test_ga_run_is_the_same_for_batches_that_divide_a_generation(batch):
+@pytest.mark.parametrize("batch", [2, 5, 7, 25, 40])
+def test_ga_run_is_the_same_for_any_batch(batch):
     np.testing.assert_array_equal(_drive("ga", 1), _drive("ga", batch))
+
+
+def test_ga_without_the_ask_limit_would_depend_on_the_batch():
+    # The reason for the limit: a batch of 7 straddling generations breeds the next one before
+    # the current one is scored.
+    opt = make_optimizer("ga", BOX, seed=3)
+    asked = []
+    while len(asked) < 100:
+        x = opt.ask(min(7, 100 - len(asked)))
+        opt.tell(x, -np.sum((x - [40.0, 100.0, 1.0]) ** 2, axis=1))
+        asked.extend(x)
+    ref = make_optimizer("ga", BOX, seed=3)
+    one = []
+    while len(one) < 100:
+        x = ref.ask(1)
+        ref.tell(x, -np.sum((x - [40.0, 100.0, 1.0]) ** 2, axis=1))
+        one.extend(x)
+    assert not np.array_equal(np.array(asked), np.array(one))
 
 
 @pytest.mark.parametrize("batch", [2, 7])

@@ -463,3 +463,19 @@ def test_run_that_failed_before_its_first_iteration_does_not_block_its_name(tmp_
         s = optimize(SMALL, OptimizeConfig("random", 1, budget=3), store, run="mine")
         assert s.iterations == 3
         assert store.run("mine").config["scenario"]["altitude_km"] == SMALL.altitude_km
+
+
+# --- batch size ---------------------------------------------------------------------------
+
+
+def test_ga_run_stores_the_same_rows_for_any_batch_size(tmp_path):
+    # 30 iterations span two generations of 25; a batch of 3 would straddle the boundary.
+    rows = {}
+    for batch in (1, 3):
+        path = tmp_path / f"b{batch}.sqlite"
+        with RunStore(path) as store:
+            optimize(SMALL, OptimizeConfig("ga", 2, budget=30, seed=4, batch_size=batch), store,
+                     run="r")
+        got = stored_rows(path, "r")
+        rows[batch] = (got["evaluations"], got["simulations"])
+    assert rows[1] == rows[3]

@@ -568,9 +568,8 @@ _BUDGET = _whole(None, MAX_BUDGET, "give a number of iterations >= 1")
 _WORKERS = _whole(1, MAX_WORKERS, "give a number of worker processes >= 1")
 _WORKERS_HELP = (
     "worker processes, and points per optimiser step (1); random search gives the same run for "
-    "any N; ga gives the same run for N = 1, 5 or 25 (dividing its generation of 25) and may "
-    "differ for other N; bo-lcb and bo-ei propose N points per step, so their run differs by "
-    "design"
+    "any N, and so does ga (a step stops at the end of a generation); bo-lcb and bo-ei "
+    "propose N points per step, so their run differs by design"
 )
 
 # Flags whose value is a path or a name that ends up in a store, a report or on the terminal.

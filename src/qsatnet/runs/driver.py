@@ -268,7 +268,9 @@ def optimize(
         best = max((r["rate"] for r in store.iterations(name) if r["rate"] is not None),
                    default=None)
         while done < config.budget:
-            n = min(config.batch_size, config.budget - done)
+            # A step never runs past the point where the optimiser needs scores (a GA
+            # generation's end), so the GA's run does not depend on the batch size.
+            n = min(config.batch_size, config.budget - done, opt.ask_limit() or config.batch_size)
             x = np.asarray(opt.ask(n), dtype=float)
             designs = [space.decode(row) for row in x]
             scored = evaluator.score(designs, done)

@@ -97,6 +97,15 @@ class Optimizer:
         u = np.clip(self._ask(int(n)), 0.0, 1.0)
         return np.clip(self._low + u * self._width, self.bounds[:, 0], self.bounds[:, 1])
 
+    def ask_limit(self) -> int | None:
+        """The most points :meth:`ask` hands out before it needs the scores of those asked.
+
+        A driver that asks at most this many points per step, and tells each step before the
+        next ask, gets the same points whatever its batch size. None: no limit (every point a
+        batched ask proposes is a function of what was told before the ask).
+        """
+        return None
+
     def tell(self, x: np.ndarray, y: np.ndarray) -> None:
         """Report scores (to maximise) of evaluated points.
 
@@ -255,8 +264,10 @@ class GeneticAlgorithm(Optimizer):
 
     ``ask(n)`` hands out the next n members of the current generation; a batch may span a
     generation boundary. The next generation is bred when the first of its members is asked,
-    from everything told by then: a driver that tells each batch before the next ask gets the
-    exact generational scheme, pieces and all.
+    from everything told by then. :meth:`ask_limit` is what is left of the current generation,
+    so a driver that asks at most that many points per step (as qsatnet's does) and tells each
+    step before the next ask gets the exact generational scheme, and the same points for any
+    number of workers.
     """
 
     method = "ga"
@@ -318,6 +329,12 @@ class GeneticAlgorithm(Optimizer):
             parts.append(random_individuals(self._rng, n_children, self.dim))
         parts.append(random_individuals(self._rng, o["n_random"], self.dim))
         return np.vstack(parts)
+
+    def ask_limit(self) -> int | None:
+        # The next generation is bred from every score of the current one, so a step ends at
+        # the generation's end: the GA then asks the same points for any batch size.
+        left = self._population.shape[0] - self._next
+        return left if left > 0 else self.options["population_size"]
 
     def _ask(self, n: int) -> np.ndarray:
         out = []

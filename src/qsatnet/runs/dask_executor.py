@@ -260,11 +260,19 @@ def make_dask_executor(spec: str, connect_timeout_s: float = 5.0,
     if spec == "local" or spec.startswith("local:"):
         n = _parse_local(spec)
         # The scheduler of a LocalCluster runs in this process, so this config reaches it.
-        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-            cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR, env=WORKER_ENV, preload=[__name__],
-            )
+        try:
+            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+                cluster = LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                    silence_logs=logging.ERROR, env=WORKER_ENV, preload=[__name__],
+                )
+        except (OSError, RuntimeError, TimeoutError) as exc:
+            # A worker that cannot start (a busy port, no memory, a closed loopback) surfaces
+            # as a RuntimeError from the nanny.
+            raise QsatnetError(
+                f"--dask {spec}: the local cluster did not start ({_one_line(exc)}); free the "
+                "port or memory it needs, try fewer workers, or use --workers N instead"
+            ) from None
         try:
             client = Client(cluster, timeout=connect_timeout_s, set_as_default=False)
         except Exception:

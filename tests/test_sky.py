@@ -302,18 +302,29 @@ def test_equator_station_is_dark_half_the_equinox_day_and_mask_shape():
     lon = np.linspace(-180.0, 180.0, 100, endpoint=False)
     unit, _ = station_ecef_km(np.zeros(100), lon)
     e = sky.sun_elevation_rad(sky.sun_direction(epoch, t), t, sky.greenwich_angle_rad(epoch), unit)
-    dark = sky.dark_mask(e)
+    dark = sky.dark_mask(np.sin(e))
     assert dark.shape == (2880, 100) and dark.dtype == np.bool_
     assert_allclose(dark.mean(axis=0), 0.5, atol=0.01)
     # a lower threshold darkens less: civil twilight (-6 deg) takes 2 x 6/360 of the day away
-    assert_allclose(sky.dark_mask(e, -6.0).mean(axis=0), 0.5 - 12.0 / 360.0, atol=0.01)
-    # polar night at the June solstice, midnight sun at the south... the other way round
+    assert_allclose(sky.dark_mask(np.sin(e), -6.0).mean(axis=0), 0.5 - 12.0 / 360.0, atol=0.01)
+    # June solstice: midnight Sun near the North Pole, polar night near the South Pole
     june = sky.parse_epoch("2025-06-21T02:42Z")
     poles, _ = station_ecef_km(np.array([89.0, -89.0]), np.array([0.0, 0.0]))
-    e_june = sky.sun_elevation_rad(
+    sine = sky.sun_elevation_sine(
         sky.sun_direction(june, t), t, sky.greenwich_angle_rad(june), poles
     )
-    assert not sky.dark_mask(e_june)[:, 0].any() and sky.dark_mask(e_june)[:, 1].all()
+    assert sine.shape == (2880, 2) and sine.dtype == np.float64
+    dark = sky.dark_mask(sine)
+    assert not dark[:, 0].any() and dark[:, 1].all()
+
+
+def test_dark_mask_is_the_elevation_threshold():
+    rng = np.random.default_rng(3)
+    e = np.radians(rng.uniform(-90.0, 90.0, (500, 7)))
+    for limit_deg in (-18.0, -6.0, 0.0, 10.0):
+        assert np.array_equal(sky.dark_mask(np.sin(e), limit_deg), np.degrees(e) <= limit_deg)
+    with pytest.raises(QsatnetError, match="sun_max_elevation_deg"):
+        sky.dark_mask(np.sin(e), 95.0)
 
 
 def test_sun_earth_fixed_uses_the_orbits_rotation():

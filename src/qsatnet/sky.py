@@ -288,13 +288,14 @@ def sun_earth_fixed(sun_unit: np.ndarray, t_s: np.ndarray, greenwich0_rad: float
     return np.stack([c * x + s * y, -s * x + c * y, sun_unit[:, 2]], axis=1)
 
 
-def sun_elevation_rad(
+def sun_elevation_sine(
     sun_unit: np.ndarray, t_s: np.ndarray, greenwich0_rad: float, station_unit: np.ndarray
 ) -> np.ndarray:
-    """The Sun's geocentric elevation at each station and sample.
+    """The sine of the Sun's geocentric elevation at each station and sample.
 
-    e = arcsin(u_station . s_sun) with s_sun rotated into the Earth-fixed frame
-    (:func:`sun_earth_fixed`).
+    sin e = u_station . s_sun with s_sun rotated into the Earth-fixed frame
+    (:func:`sun_earth_fixed`). The night mask needs only this (no arcsine: about half the cost of
+    the elevations, benchmarks/bench_sky.py).
 
     Args:
         sun_unit: ``(n_samples, 3)`` inertial Sun unit vectors (:func:`sun_direction`).
@@ -304,20 +305,34 @@ def sun_elevation_rad(
             (:func:`qsatnet.geometry.station_ecef_km`).
 
     Returns:
-        ``(n_samples, n_stations)`` float64 elevations, rad.
+        ``(n_samples, n_stations)`` float64 values in [-1, 1].
     """
     sun_ecef = sun_earth_fixed(np.asarray(sun_unit, float), t_s, greenwich0_rad)
     dots = sun_ecef @ np.asarray(station_unit, dtype=float).T
-    return np.arcsin(np.clip(dots, -1.0, 1.0))
+    return np.clip(dots, -1.0, 1.0, out=dots)
+
+
+def sun_elevation_rad(
+    sun_unit: np.ndarray, t_s: np.ndarray, greenwich0_rad: float, station_unit: np.ndarray
+) -> np.ndarray:
+    """The Sun's geocentric elevation e = arcsin(u_station . s_sun) at each station and sample.
+
+    Arguments as :func:`sun_elevation_sine`.
+
+    Returns:
+        ``(n_samples, n_stations)`` float64 elevations, rad.
+    """
+    return np.arcsin(sun_elevation_sine(sun_unit, t_s, greenwich0_rad, station_unit))
 
 
 def dark_mask(
-    sun_elevation: np.ndarray, sun_max_elevation_deg: float = SUN_MAX_ELEVATION_DEG
+    sun_elevation_sine: np.ndarray, sun_max_elevation_deg: float = SUN_MAX_ELEVATION_DEG
 ) -> np.ndarray:
     """``night-only``: True where the Sun is at or below ``sun_max_elevation_deg``.
 
     Args:
-        sun_elevation: ``(n_samples, n_stations)`` Sun elevations, rad.
+        sun_elevation_sine: ``(n_samples, n_stations)`` sines of the Sun's elevation
+            (:func:`sun_elevation_sine`; ``np.sin`` of :func:`sun_elevation_rad` is the same).
         sun_max_elevation_deg: threshold, deg in [-90, 90].
 
     Returns:
@@ -325,7 +340,7 @@ def dark_mask(
         its stations are True (SPEC.md s.10, RECONSTRUCTED rule).
     """
     limit = math.radians(check_sun_max_elevation_deg(sun_max_elevation_deg))
-    return np.asarray(sun_elevation) <= limit
+    return np.asarray(sun_elevation_sine) <= math.sin(limit)
 
 
 def sky_radiance_w_per_m2_sr_m(

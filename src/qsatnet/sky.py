@@ -28,6 +28,7 @@ Frames and conventions:
 
 from __future__ import annotations
 
+import atexit
 import functools
 import math
 import re
@@ -128,8 +129,10 @@ def check_epoch_in_range(epoch: datetime, duration_s: float = 0.0, text: str | N
     end = epoch + timedelta(seconds=float(duration_s))
     if epoch < first or end > last:
         shown = shorten(text) if text is not None else epoch.isoformat()
+        if duration_s > 0:
+            shown += f" (run to {end.isoformat()})"
         raise QsatnetError(
-            f"epoch {shown} (run to {end.isoformat()}) is outside the DE421 ephemeris "
+            f"epoch {shown} is outside the DE421 ephemeris "
             f"({DE421_RANGE_TEXT}); choose an epoch between 1899-07-30 and 2053-10-07"
         )
 
@@ -198,6 +201,7 @@ def _ephemeris():
 
     ts = load.timescale(builtin=True)  # builtin leap-second and Delta T tables: no download
     planets = load_file(de421_path())  # opens the local file; load_file never downloads
+    atexit.register(planets.close)  # the file stays open for the process; close it at exit
     return ts, planets["earth"], planets["sun"]
 
 
@@ -214,8 +218,9 @@ def greenwich_angle_rad(epoch: datetime | None) -> float:
     The model then turns the Earth at the constant rate w_E = 7.2921159e-5 rad/s
     (``constants.EARTH_ROTATION_RAD_PER_S``): theta(t) = GMST(epoch) + w_E t. The true GMST rate is
     1.00273781191 turns per UT1 day (7.29211585e-5 rad/s) plus a slowly varying polynomial part; over
-    one day the two differ by less than 1e-7 rad (measured against Skyfield's GMST at every
-    30 s sample: see docs/model.md, "Sky and epoch"), far below anything the link model resolves.
+    one day the two differ by at most 4.5e-8 rad, 0.009 arcsec (against Skyfield's GMST at every
+    30 s sample of the four ``seasons`` days, benchmarks/bench_sky.py), far below anything the link
+    model resolves.
     With ``epoch = None`` (``"none"``) the angle is 0, the model before SPEC.md s.10.
     """
     if epoch is None:

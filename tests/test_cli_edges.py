@@ -114,7 +114,7 @@ def test_empty_and_zero_lists(tmp_path, argv, fragment):
 def test_workers_help_states_the_semantics():
     out = qsatnet("optimize", "--help").stdout.decode()
     flat = " ".join(out.split())
-    assert "ga gives the same run for N = 1, 5 or 25" in flat
+    assert "random search gives the same run for any N, and so does ga" in flat
     assert "propose N points per step, so their run differs by design" in flat
 
 

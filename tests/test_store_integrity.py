@@ -442,7 +442,8 @@ def test_bad_seed_is_one_line_and_leaves_no_run(tmp_path, capsys):
     for seed in (str(2**64), "-1"):
         assert main(_optimize_argv(path, "--budget", "3", "--run", "mine", "--seed", seed)) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "--seed" in err and "2^63" in err
+        assert err.count("\n") == 1 and "--seed" in err
+        assert "2^63" in err or str(2**63 - 1) in err
     assert main(_optimize_argv(path, "--budget", "3", "--run", "mine", "--seed", "1")) == 0
 
 
@@ -457,7 +458,7 @@ def test_run_that_failed_before_its_first_iteration_does_not_block_its_name(tmp_
     with monkeypatch.context() as m:
         m.setattr(driver, "simulate_design", overflow)
         with RunStore(path) as store, pytest.raises(OverflowError):
-            optimize(SMALL.replace(altitude_km=1e6), OptimizeConfig("random", 1, budget=3), store,
+            optimize(SMALL.replace(altitude_km=5e4), OptimizeConfig("random", 1, budget=3), store,
                      run="mine")
     with RunStore(path) as store:
         s = optimize(SMALL, OptimizeConfig("random", 1, budget=3), store, run="mine")

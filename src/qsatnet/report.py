@@ -1011,10 +1011,15 @@ def recommendation_items(
     cov = "not stored"
     if it is not None and it.coverage is not None:
         cov = f"{100.0 * it.coverage:.1f}% of samples"
-    pairs = (
-        "not stored (the run store keeps rate, fidelity and coverage per simulation; "
-        "simulate the exported design to see it)"
-    )
+    if it is not None and it.pairs_served is not None:
+        pairs = f"{it.pairs_served} station pairs"
+        if it.handovers is not None:
+            pairs += f" ({it.handovers} handovers)"
+    else:
+        pairs = (
+            "not stored (this run was stored before qsatnet kept pairs served; simulate the "
+            "exported design to see it)"
+        )
     items = [
         ("design", design_text(b.best_inclinations_deg, b.best_counts)),
         ("rate", f"{b.best_rate_epr_per_s:.6g} EPR pairs/s ({rate_phrase(b)})"),

@@ -46,6 +46,8 @@ class Iteration:
         mean_fidelity, coverage: of the design's simulation (also on cached iterations), None if
             not simulated or nothing was scheduled.
         sim_wall_s: wall time of the simulator call, s, on the iteration that made it only.
+        pairs_served, handovers: of the design's simulation (also on cached iterations), None
+            if not simulated or not stored (a store written before they were kept).
     """
 
     number: int
@@ -61,6 +63,8 @@ class Iteration:
     mean_fidelity: float | None
     coverage: float | None
     sim_wall_s: float | None
+    pairs_served: int | None = None
+    handovers: int | None = None
 
     @property
     def design(self) -> Design:
@@ -104,6 +108,10 @@ def _finite(v):
     return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
 
 
+def _whole_or_none(v):
+    return None if v is None else int(v)
+
+
 def frozen_iterations(rows: list[dict], simulations: dict[str, dict]) -> list[Iteration]:
     """Stored rows (:meth:`RunStore.iterations`) joined with the run's simulations, as records.
 
@@ -132,6 +140,8 @@ def frozen_iterations(rows: list[dict], simulations: dict[str, dict]) -> list[It
                 mean_fidelity=_finite(sim["fidelity"]) if sim else None,
                 coverage=sim["coverage"] if sim else None,
                 sim_wall_s=sim["wall_s"] if sim and is_call else None,
+                pairs_served=_whole_or_none(sim.get("pairs_served")) if sim else None,
+                handovers=_whole_or_none(sim.get("handovers")) if sim else None,
             )
         )
     return out
@@ -172,6 +182,8 @@ CSV_COLUMNS = (
     "mean_fidelity",
     "coverage",
     "sim_wall_s",
+    "pairs_served",
+    "handovers",
     "best_so_far_epr_per_s",
     "x",
 )
@@ -216,6 +228,8 @@ def iterations_csv(iterations: list[Iteration]) -> str:
                 _text(it.mean_fidelity),
                 _text(it.coverage),
                 _text(it.sim_wall_s),
+                _text(it.pairs_served),
+                _text(it.handovers),
                 _text(best),
                 _text(it.x),
             ]

@@ -8,6 +8,8 @@ Tables:
 - ``simulations``: one row per simulator call of a run, keyed by the design's cache key; written
   the moment the call returns, so an interrupted batch loses nothing already computed. ``seq`` is
   the iteration that first asked for the design, so it does not depend on completion order.
+  ``pairs_served`` and ``handovers`` came with schema 2: a store written before them gains the
+  columns when it is opened for writing, and its earlier rows hold NULL there (not known).
 - ``evaluations``: one row per optimiser iteration (penalised and cached points included), written
   with the optimiser's pickled state in the same transaction after each tell.
 
@@ -49,13 +51,15 @@ try:  # POSIX only; elsewhere runs are not locked against a second process
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 _MARKER = "qsatnet-run-store"
 _TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_state"})
 # How long, s, a store operation waits for another process's write to finish before failing.
 BUSY_TIMEOUT_S = 30.0
 # The configuration key that holds the digest of the station list's content.
 STATIONS_KEY = "stations_sha256"
+# Columns later schemas added to a table, with their SQL types, in the order they were added.
+_ADDED_COLUMNS = {"simulations": (("pairs_served", "INTEGER"), ("handovers", "INTEGER"))}
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -83,6 +87,8 @@ CREATE TABLE IF NOT EXISTS simulations (
     coverage REAL NOT NULL,
     wall_s REAL NOT NULL,
     seq INTEGER NOT NULL,
+    pairs_served INTEGER,
+    handovers INTEGER,
     PRIMARY KEY (run, key)
 );
 CREATE TABLE IF NOT EXISTS evaluations (
@@ -323,12 +329,31 @@ class RunStore:
             self._db.execute("PRAGMA synchronous=NORMAL")
             with self._db:
                 self._db.executescript(_SCHEMA)  # tables added by later versions
+            self._migrate()
         except QsatnetError:
             self.close()
             raise
         except sqlite3.Error as exc:
             self.close()
             raise _trouble(self.path, exc) from None
+
+    def _columns(self, table: str) -> tuple[str, ...]:
+        return tuple(r[1] for r in self._db.execute(f"PRAGMA table_info({table})"))
+
+    def _migrate(self) -> None:
+        """Add the columns of later schemas to a store written before them (NULL: not known)."""
+        added = False
+        with self._db:
+            for table, columns in _ADDED_COLUMNS.items():
+                have = set(self._columns(table))
+                for name, kind in columns:
+                    if name not in have:
+                        self._db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+                        added = True
+            if added:
+                self._db.execute(
+                    "UPDATE meta SET value = ? WHERE key = 'schema'", (str(SCHEMA_VERSION),)
+                )
 
     def _create(self) -> None:
         """A fully initialised empty store at ``self.path``, made elsewhere and linked in."""
@@ -561,21 +586,36 @@ class RunStore:
                 "SELECT COUNT(*) FROM simulations WHERE run = ?", (run,)
             ).fetchone()[0]
         fid = outcome.mean_fidelity
+        pairs = getattr(outcome, "pairs_served", None)
+        handovers = getattr(outcome, "handovers", None)
         with self._db:
             self._db.execute(
-                "INSERT OR IGNORE INTO simulations VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT OR IGNORE INTO simulations (run, key, inclinations, counts, rate, "
+                "fidelity, coverage, wall_s, seq, pairs_served, handovers) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (run, key, json.dumps(list(inclinations)), json.dumps(list(counts)),
                  outcome.rate_epr_per_s, None if fid != fid else fid, outcome.coverage,
-                 outcome.wall_s, seq),
+                 outcome.wall_s, seq, None if pairs is None else int(pairs),
+                 None if handovers is None else int(handovers)),
             )
 
     @_guarded
     def simulations(self, run: str) -> dict[str, dict]:
-        """The run's simulator calls by cache key."""
+        """The run's simulator calls by cache key.
+
+        Each is a dict of ``rate``, ``fidelity``, ``coverage``, ``wall_s``, ``pairs_served`` and
+        ``handovers``; the last two are None where not known (rows of a store written before
+        they were kept, which a read-only store still lacks the columns for).
+        """
+        have = set(self._columns("simulations"))
+        extra = [c for c, _ in _ADDED_COLUMNS["simulations"]]
+        picked = ", ".join(c if c in have else f"NULL AS {c}" for c in extra)
         rows = self._db.execute(
-            "SELECT key, rate, fidelity, coverage, wall_s FROM simulations WHERE run = ?", (run,)
+            f"SELECT key, rate, fidelity, coverage, wall_s, {picked} FROM simulations "
+            "WHERE run = ?", (run,)
         )
-        return {k: {"rate": r, "fidelity": f, "coverage": c, "wall_s": w} for k, r, f, c, w in rows}
+        names = ("rate", "fidelity", "coverage", "wall_s", *extra)
+        return {row[0]: dict(zip(names, row[1:])) for row in rows}
 
     @_guarded
     def simulator_calls(self, run: str) -> int:

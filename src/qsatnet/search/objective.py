@@ -28,12 +28,17 @@ class Outcome:
         mean_fidelity: rate-weighted mean fidelity (NaN if nothing was scheduled).
         coverage: share of samples with at least one link.
         wall_s: simulation wall time, s.
+        pairs_served: distinct station pairs served at least once (None if not known).
+        handovers: changes of the satellite serving a pair between consecutive samples (None
+            if not known).
     """
 
     rate_epr_per_s: float
     mean_fidelity: float
     coverage: float
     wall_s: float
+    pairs_served: int | None = None
+    handovers: int | None = None
 
 
 def constellation_scenario(scenario: Scenario, design: Design) -> Scenario:
@@ -44,4 +49,5 @@ def constellation_scenario(scenario: Scenario, design: Design) -> Scenario:
 def simulate_design(scenario: Scenario, stations: Stations, design: Design) -> Outcome:
     """Simulate one feasible design over the given station set."""
     r = simulate(constellation_scenario(scenario, design), stations)
-    return Outcome(r.rate_epr_per_s, r.mean_fidelity, r.coverage, r.wall_s)
+    return Outcome(r.rate_epr_per_s, r.mean_fidelity, r.coverage, r.wall_s,
+                   int(r.pairs_served), int(r.handovers))

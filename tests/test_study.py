@@ -149,7 +149,48 @@ def test_reference_run_is_the_reference_design_and_resumes(tmp_path, monkeypatch
         # simulation back and stores the iteration as the call it was.
         store._db.execute("DELETE FROM evaluations WHERE run = 'reference-population'")
         store._db.commit()
-        monkeypatch.setattr(study, "simulate_design", _refuse)
+        import qsatnet.runs.driver as driver
+
+        monkeypatch.setattr(driver, "simulate_design", _refuse)
         again = study.reference_run(TINY, store)
         assert again.best_rate_epr_per_s == s.best_rate_epr_per_s and again.simulator_calls == 1
         assert store.iterations("reference-population")[0]["cached"] is False
+
+
+TINY_FLAGS = ["--orbit", "53:12", "--duration-h", "1", "--step-s", "300"]
+
+
+def test_cli_baseline_reference_is_the_studys_reference_run(tmp_path, capsys, monkeypatch):
+    import json
+
+    import qsatnet.runs.driver as driver
+    from qsatnet import study
+
+    store = str(tmp_path / "r.sqlite")
+    assert main(["baseline", "reference", "--store", store, "--json", *TINY_FLAGS]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["run"] == "reference-population"
+    assert got["best"]["inclinations_deg"] == [30.0, 60.0, 90.0, 120.0, 150.0]
+    assert got["best"]["counts"] == [3, 3, 2, 2, 2]
+    assert [t["label"] for t in got["trials"]] == ["5 planes, 12 satellites"]
+    # The study's reference run over the same scenario is that very run: read back, not run.
+    monkeypatch.setattr(driver, "simulate_design", _refuse)
+    with RunStore(store) as s:
+        again = study.reference_run(TINY, s)
+        assert [r.name for r in s.runs()] == ["reference-population"]
+    assert again.best_rate_epr_per_s == got["best"]["rate_epr_per_s"] > 0
+    assert (again.orbits, again.iterations, again.simulator_calls) == (5, 1, 1)
+
+
+@pytest.mark.parametrize("kind, words", [
+    ("brute-force", "baseline brute-force is a one-plane sweep (D = 1), not --orbits 3"),
+    ("reference", "baseline reference is the 5-plane reference design (D = 5), not --orbits 3"),
+])
+def test_cli_baseline_of_its_own_d_refuses_another(tmp_path, capsys, kind, words):
+    store = tmp_path / "r.sqlite"
+    code = main(["baseline", kind, "--orbits", "3", "--store", str(store), *TINY_FLAGS])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("qsatnet: error: ")
+    assert words in err and "drop --orbits" in err
+    with RunStore(store) as s:
+        assert s.runs() == []  # refused before any run was opened

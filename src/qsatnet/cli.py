@@ -351,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser("baseline", help="equispaced or brute-force baseline (resumable)")
-    p.add_argument("kind", choices=("equispaced", "brute-force"))
+    p.add_argument("kind", choices=("equispaced", "brute-force", "reference"))
     p.add_argument("--orbits", type=int, metavar="D", help="planes (equispaced)")
     p.add_argument("--step-deg", type=float, default=1.0, help="inclination step (brute-force)")
     _add_run_flags(p)

@@ -11,12 +11,11 @@ report can state every design's gain over it without simulating.
 
 from __future__ import annotations
 
-import json
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.driver import (
@@ -26,9 +25,7 @@ from qsatnet.runs.driver import (
     baseline,
     default_run_name,
     optimize,
-    summarize,
 )
-from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
 from qsatnet.scenario import Scenario
 from qsatnet.search.baselines import (
@@ -36,9 +33,7 @@ from qsatnet.search.baselines import (
     REFERENCE,
     REFERENCE_INCLINATIONS_DEG,
     baseline_trials,
-    reference_trials,
 )
-from qsatnet.search.objective import simulate_design
 from qsatnet.search.optimizers import METHODS
 from qsatnet.simulation import scenario_stations
 from qsatnet.stations import Stations
@@ -150,8 +145,9 @@ def reference_run(
     """Run (or read back) the one-trial run of the reference design over a scenario.
 
     The design is :func:`qsatnet.search.baselines.reference_trials` for the scenario's N; the
-    run is stored like a baseline (its simulation the moment it returns, then its iteration),
-    so an interrupted one resumes without simulating twice.
+    run is the ``reference`` baseline of :func:`qsatnet.runs.driver.baseline` (its simulation
+    stored the moment it returns, then its iteration), so an interrupted one resumes without
+    simulating twice, and ``qsatnet baseline reference`` names the same run.
 
     Args:
         scenario: the scenario (its own orbits give N only).
@@ -163,31 +159,7 @@ def reference_run(
     Returns:
         The run's summary.
     """
-    stations = stations if stations is not None else scenario_stations(scenario)
-    executor = executor or SerialExecutor()
-    n_total = scenario.n_satellites
-    ((label, design),) = reference_trials(n_total)
-    name = run or f"{REFERENCE}-{scenario.stations}"
-    config = {"kind": REFERENCE, "scenario": _scenario_identity(scenario), "n_total": n_total}
-    store.open_run(name, REFERENCE, len(design.counts), scenario.stations, 0, 1, config,
-                   stations.to_records())
-    if store.iteration_count(name) == 0:
-        key = json.dumps(design.cache_key())
-        sim = store.simulations(name).get(key)
-        if sim is None:
-            ((_, outcome),) = list(
-                executor.map_unordered(simulate_design, [(scenario, stations, design)])
-            )
-            store.add_simulation(name, key, design.inclinations_deg, design.counts, outcome)
-            rate = outcome.rate_epr_per_s
-        else:
-            rate = sim["rate"]
-        row = {"iteration": 0, "x": list(design.inclinations_deg), "label": label,
-               "inclinations": list(design.inclinations_deg), "counts": list(design.counts),
-               "feasible": True, "cached": False, "rate": rate, "score": rate}
-        store.add_iterations(name, [row], None)
-    store.mark_finished(name)
-    return summarize(store, name)
+    return baseline(scenario, REFERENCE, store, run=run, executor=executor, stations=stations)
 
 
 def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, stations: Stations,
@@ -233,11 +205,13 @@ def _study_conflict(out: Path, cell: Cell, diffs: list[tuple[str, str]]) -> Qsat
     )
 
 
+class _Stopped(Exception):
+    """A cell left because its study is stopping (raised in the cell's own thread)."""
+
+
 def _run_cell(cell: Cell, sc: Scenario, config: StudyConfig, store: RunStore, executor, tick,
               stations: Stations) -> RunSummary:
-    if cell.method == REFERENCE:
-        return reference_run(sc, store, run=cell.run, executor=executor, stations=stations)
-    if cell.is_baseline:
+    if cell.is_baseline:  # the reference design included: its cell has D = 5
         return baseline(sc, cell.method, store, n_planes=cell.orbits,
                         step_deg=config.brute_force_step_deg, run=cell.run,
                         executor=executor, progress=tick, stations=stations)
@@ -270,6 +244,11 @@ def run_study(
 
     Returns:
         One summary per cell, in grid order.
+
+    With concurrent cells, an interruption (Ctrl-C, SIGTERM) or a failed cell returns at once:
+    no further cell starts, and each running cell stops after the iteration it is storing, so
+    the study resumes exactly. Simulations still in flight end when the caller closes its
+    executor (the CLI does so on its way out); the cells waiting on them then stop too.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -279,6 +258,7 @@ def run_study(
     total = sum(sizes)
     done = [0] * len(grid)
     lock = threading.Lock()
+    stop = threading.Event()
     RunStore(out / "runs.sqlite").close()  # create the schema once, before any thread
 
     def run_cell(i: int) -> RunSummary:
@@ -288,10 +268,16 @@ def run_study(
         label = f"{cell.stations} D={cell.orbits} {cell.method}"
 
         def tick(n, _total, _best):
+            # Called after every stored iteration: where a stopped study leaves a cell.
+            if stop.is_set():
+                raise _Stopped(cell.run)
             with lock:
                 done[i] = n
                 if progress:
                     progress(sum(done), total, label)
+
+        if stop.is_set():
+            raise _Stopped(cell.run)
 
         with RunStore(out / "runs.sqlite") as store:
             try:
@@ -315,5 +301,20 @@ def run_study(
 
     if concurrent_cells <= 1:
         return [run_cell(i) for i in range(len(grid))]
-    with ThreadPoolExecutor(max_workers=concurrent_cells) as pool:
-        return list(pool.map(run_cell, range(len(grid))))
+    pool = ThreadPoolExecutor(max_workers=concurrent_cells, thread_name_prefix="qsatnet-cell")
+    try:
+        futures = [pool.submit(run_cell, i) for i in range(len(grid))]
+        wait(futures, return_when=FIRST_EXCEPTION)
+        for f in futures:  # the first failed cell in grid order, once one has failed
+            if f.done() and f.exception() is not None:
+                raise f.exception()
+        return [f.result() for f in futures]
+    except BaseException:
+        # Ctrl-C, SIGTERM or a failed cell: no cell starts, every running cell stops after
+        # the iteration it is storing (the caller's executor, closed on the way out, ends the
+        # simulations in flight), and the study is left as an interrupted one, to resume.
+        stop.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=False)

@@ -20,8 +20,8 @@ from __future__ import annotations
 import json
 import pickle
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from qsatnet.errors import QsatnetError
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
 from qsatnet.scenario import Scenario
-from qsatnet.search.baselines import brute_force_trials, equispaced_trials
+from qsatnet.search.baselines import BASELINES, REFERENCE, baseline_trials
 from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
 from qsatnet.search.optimizers import METHODS, make_optimizer
 from qsatnet.search.space import Design, DesignSpace
@@ -294,26 +294,51 @@ def baseline(
     scenario: Scenario,
     kind: str,
     store: RunStore,
-    n_planes: int = 1,
+    n_planes: int | None = None,
     step_deg: float = 1.0,
     run: str | None = None,
     executor=None,
     progress: Progress | None = None,
     stations: Stations | None = None,
 ) -> RunSummary:
-    """Run (or resume) a baseline: ``equispaced`` (3 trials) or ``brute-force`` (D = 1)."""
+    """Run (or resume) a baseline of :func:`qsatnet.search.baselines.baseline_trials`.
+
+    Args:
+        kind: ``equispaced`` (3 trials over D planes), ``brute-force`` (one plane swept in
+            ``step_deg`` steps) or ``reference`` (the one five-plane reference design; the run
+            the study stores as ``reference-<stations>``).
+        n_planes: D for ``equispaced`` (1 if None); the other kinds have their own D and
+            refuse another one (1 is taken as "not given").
+
+    Raises:
+        QsatnetError: an unknown kind, or a D the kind does not have.
+    """
     start = time.perf_counter()
     stations = stations if stations is not None else scenario_stations(scenario)
     executor = executor or SerialExecutor()
     n_total = scenario.n_satellites
+    if kind not in BASELINES:
+        raise QsatnetError(f"unknown baseline '{kind}'; use one of {', '.join(BASELINES)}")
+    if kind == "brute-force" and n_planes not in (None, 1):
+        raise QsatnetError(
+            f"baseline brute-force is a one-plane sweep (D = 1), not --orbits {_short(n_planes)}; "
+            f"drop --orbits, or run 'qsatnet baseline equispaced --orbits {_short(n_planes)}'"
+        )
+    trials = baseline_trials(kind, 1 if n_planes is None else n_planes, n_total, step_deg)
+    if kind == REFERENCE:
+        fixed = len(trials[0][1].counts)
+        if n_planes not in (None, 1, fixed):
+            raise QsatnetError(
+                f"baseline reference is the {fixed}-plane reference design (D = {fixed}), not "
+                f"--orbits {_short(n_planes)}; drop --orbits"
+            )
     if kind == "equispaced":
-        trials = equispaced_trials(n_planes, n_total)
+        n_planes = 1 if n_planes is None else n_planes
         params = {"n_planes": n_planes}
     elif kind == "brute-force":
-        trials = brute_force_trials(n_total, step_deg)
         n_planes, params = 1, {"step_deg": step_deg}
-    else:
-        raise QsatnetError(f"unknown baseline '{kind}'; use equispaced or brute-force")
+    else:  # the reference: what the study's reference run stores, so both name one run
+        n_planes, params = len(trials[0][1].counts), {}
     name = run or (f"{kind}-D{n_planes}-{scenario.stations}" if kind == "equispaced"
                    else f"{kind}-{scenario.stations}")
     full = {"kind": kind, "scenario": _scenario_identity(scenario), "n_total": n_total, **params}

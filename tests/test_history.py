@@ -105,6 +105,8 @@ def test_iterations_csv_has_every_iteration_exactly(tmp_path):
     assert rows[0]["feasible"] == "0" and rows[2]["cached"] == "1"
     assert float(rows[4]["mean_fidelity"]) == 0.9 + 4.0 / 100
     assert rows[4]["sim_wall_s"] == "4.5" and rows[2]["sim_wall_s"] == ""
+    # The hand-made simulations say nothing of pairs served: empty, never 0.
+    assert {r["pairs_served"] for r in rows} == {""} == {r["handovers"] for r in rows}
 
 
 # --- TOML -----------------------------------------------------------------------------------------

@@ -149,7 +149,7 @@ def test_reference_run_is_the_reference_design_and_resumes(tmp_path, monkeypatch
         # simulation back and stores the iteration as the call it was.
         store._db.execute("DELETE FROM evaluations WHERE run = 'reference-population'")
         store._db.commit()
-        import qsatnet.runs.driver as driver
+        from qsatnet.runs import driver
 
         monkeypatch.setattr(driver, "simulate_design", _refuse)
         again = study.reference_run(TINY, store)
@@ -163,7 +163,7 @@ TINY_FLAGS = ["--orbit", "53:12", "--duration-h", "1", "--step-s", "300"]
 def test_cli_baseline_reference_is_the_studys_reference_run(tmp_path, capsys, monkeypatch):
     import json
 
-    import qsatnet.runs.driver as driver
+    from qsatnet.runs import driver
     from qsatnet import study
 
     store = str(tmp_path / "r.sqlite")

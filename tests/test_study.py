@@ -163,8 +163,8 @@ TINY_FLAGS = ["--orbit", "53:12", "--duration-h", "1", "--step-s", "300"]
 def test_cli_baseline_reference_is_the_studys_reference_run(tmp_path, capsys, monkeypatch):
     import json
 
-    from qsatnet.runs import driver
     from qsatnet import study
+    from qsatnet.runs import driver
 
     store = str(tmp_path / "r.sqlite")
     assert main(["baseline", "reference", "--store", store, "--json", *TINY_FLAGS]) == 0

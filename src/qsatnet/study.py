@@ -205,7 +205,7 @@ def _study_conflict(out: Path, cell: Cell, diffs: list[tuple[str, str]]) -> Qsat
     )
 
 
-class _Stopped(Exception):
+class _CellStopped(Exception):
     """A cell left because its study is stopping (raised in the cell's own thread)."""
 
 
@@ -270,14 +270,14 @@ def run_study(
         def tick(n, _total, _best):
             # Called after every stored iteration: where a stopped study leaves a cell.
             if stop.is_set():
-                raise _Stopped(cell.run)
+                raise _CellStopped(cell.run)
             with lock:
                 done[i] = n
                 if progress:
                     progress(sum(done), total, label)
 
         if stop.is_set():
-            raise _Stopped(cell.run)
+            raise _CellStopped(cell.run)
 
         with RunStore(out / "runs.sqlite") as store:
             try:

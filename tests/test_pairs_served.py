@@ -179,3 +179,25 @@ def test_an_old_store_opens_resumes_and_reports(tmp_path):
         if it.call is not None:
             assert it.pairs_served == _simulated(it.design).pairs_served
     assert any(it.call is not None for it in new)
+
+
+def test_two_stores_opening_an_old_store_add_its_columns_once(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    _old_store(path, 1, {"method": "random", "n_planes": 2, "seed": 0})
+    stale = RunStore(path, create=False)  # looks before the other process migrates ...
+    try:
+        missing = stale._missing_columns()
+        assert [name for _, name, _ in missing] == ["pairs_served", "handovers"]
+        with RunStore(path):  # ... which adds the columns meanwhile
+            pass
+        stale.close()
+        stale._db = sqlite3.connect(str(path), timeout=5)
+        looks = iter([missing])  # the stale look first, then fresh ones
+        real = stale._missing_columns
+        stale._missing_columns = lambda: next(looks, None) or real()
+        stale._migrate()  # adds nothing: it looks again once it holds the write lock
+    finally:
+        stale.close()
+    assert _columns(path, "simulations").count("pairs_served") == 1
+    with RunStore(path) as s:
+        assert [v["pairs_served"] for v in s.simulations("r").values()] == [None]

@@ -340,20 +340,30 @@ class RunStore:
     def _columns(self, table: str) -> tuple[str, ...]:
         return tuple(r[1] for r in self._db.execute(f"PRAGMA table_info({table})"))
 
+    def _missing_columns(self) -> list[tuple[str, str, str]]:
+        return [
+            (table, name, kind)
+            for table, columns in _ADDED_COLUMNS.items()
+            for name, kind in columns
+            if name not in self._columns(table)
+        ]
+
     def _migrate(self) -> None:
         """Add the columns of later schemas to a store written before them (NULL: not known)."""
-        added = False
-        with self._db:
-            for table, columns in _ADDED_COLUMNS.items():
-                have = set(self._columns(table))
-                for name, kind in columns:
-                    if name not in have:
-                        self._db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
-                        added = True
-            if added:
-                self._db.execute(
-                    "UPDATE meta SET value = ? WHERE key = 'schema'", (str(SCHEMA_VERSION),)
-                )
+        if not self._missing_columns():
+            return
+        # Another process may be adding them too: look again once holding the write lock.
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            for table, name, kind in self._missing_columns():
+                self._db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
+            self._db.execute(
+                "UPDATE meta SET value = ? WHERE key = 'schema'", (str(SCHEMA_VERSION),)
+            )
+            self._db.commit()
+        except BaseException:
+            self._db.rollback()
+            raise
 
     def _create(self) -> None:
         """A fully initialised empty store at ``self.path``, made elsewhere and linked in."""

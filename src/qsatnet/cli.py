@@ -524,10 +524,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_flags(p)
     p.set_defaults(func=_cmd_optimize)
 
-    p = sub.add_parser("baseline", help="equispaced or brute-force baseline (resumable)")
-    p.add_argument("kind", choices=("equispaced", "brute-force"))
+    p = sub.add_parser("baseline", help="equispaced, brute-force or reference baseline (resumable)")
+    p.add_argument("kind", choices=("equispaced", "brute-force", "reference"))
     p.add_argument("--orbits", type=_ORBITS, metavar="D",
-                   help="planes (equispaced); brute-force sweeps one plane")
+                   help="planes (equispaced); brute-force and reference have their own")
     p.add_argument("--step-deg", type=_real, default=1.0, help="inclination step (brute-force)")
     _add_run_flags(p)
     p.add_argument("--json", action="store_true")

@@ -17,7 +17,8 @@ from numba import njit
 
 from qsatnet import schedule as sched
 from qsatnet.errors import QsatnetError
-from qsatnet.schedule import SCHEDULERS, greedy_backoff_reference, schedule
+from qsatnet.matching import blossom, fractional
+from qsatnet.schedule import SCHEDULERS, greedy, greedy_backoff_reference, schedule
 
 rate_tol = 1e-9  # pairs/s: far below any real rate, far above float round-off at these sizes
 
@@ -160,7 +161,7 @@ def compiled_matching_total(w):
     """Total weight of the compiled matcher's matching of the symmetric int matrix ``w``, after
     checking that it is a matching on edges of ``w``."""
     n = w.shape[0]
-    mate = sched._blossom_mate(n, w.astype(np.int64))
+    mate = blossom._blossom_mate(n, w.astype(np.int64))
     matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
     assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
     return sum(int(w[i, j]) for i, j in matched)
@@ -218,7 +219,7 @@ def test_blossom_matcher_equals_rustworkx_on_large_sparse_graphs():
 def _fractional_start(n, w):
     # Called through a compiled wrapper: numba cannot box the arrays of a cached function
     # that was first compiled as a callee of another one ("descr is NULL").
-    return sched._fractional_start(n, w)
+    return fractional._fractional_start(n, w)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -270,7 +271,7 @@ def test_global_greedy_on_busy_samples_equals_one_full_sort(integer_rates):
         offsets.append(offsets[-1] + len(trip))
     sat, sta_a, sta_b, rate = (np.concatenate(c) for c in cols)
     offsets = np.array(offsets, np.int64)
-    assert np.diff(offsets).min() > 2 * sched._GG_SLICE
+    assert np.diff(offsets).min() > 2 * greedy._GG_SLICE
     mask = schedule(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, method="global-greedy")
     deepest = 0
     for t in range(2):
@@ -286,7 +287,7 @@ def test_global_greedy_on_busy_samples_equals_one_full_sort(integer_rates):
             taken_sat.add(sat[i])
             taken_sta.update((sta_a[i], sta_b[i]))
         np.testing.assert_array_equal(mask[lo:hi], expect)
-    assert deepest > 2 * sched._GG_SLICE  # the later slices mattered
+    assert deepest > 2 * greedy._GG_SLICE  # the later slices mattered
 
 
 def test_deterministic_and_empty_samples():

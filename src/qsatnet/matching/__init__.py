@@ -1,0 +1,1 @@
+"""Maximum-weight matching of general graphs, compiled (imports nothing from qsatnet)."""

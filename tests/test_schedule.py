@@ -18,7 +18,7 @@ from numba import njit
 from qsatnet import schedule as sched
 from qsatnet.errors import QsatnetError
 from qsatnet.matching import blossom, fractional
-from qsatnet.schedule import SCHEDULERS, greedy, greedy_backoff_reference, schedule
+from qsatnet.schedule import SCHEDULERS, backoff, greedy, greedy_backoff_reference, schedule
 
 rate_tol = 1e-9  # pairs/s: far below any real rate, far above float round-off at these sizes
 
@@ -131,7 +131,7 @@ def test_every_matching_path_equals_reference():
     ref = greedy_backoff_reference(*inst)
     paths = {"dp+blossom": (4, 40), "dp+rustworkx": (4, 0), "all three": (4, 9), "dp": (16, 0)}
     for name, (dp_max, blossom_max) in paths.items():
-        mask, _rounds, fallback = sched._greedy_backoff(
+        mask, _rounds, fallback = backoff.greedy_backoff(
             *args, dp_max=dp_max, blossom_max=blossom_max
         )
         np.testing.assert_array_equal(mask, ref, err_msg=name)
@@ -161,7 +161,7 @@ def compiled_matching_total(w):
     """Total weight of the compiled matcher's matching of the symmetric int matrix ``w``, after
     checking that it is a matching on edges of ``w``."""
     n = w.shape[0]
-    mate = blossom._blossom_mate(n, w.astype(np.int64))
+    mate = blossom.blossom_mate(n, w.astype(np.int64))
     matched = [(i, int(mate[i])) for i in range(n) if mate[i] > i]
     assert all(mate[j] == i and w[i, j] > 0 for i, j in matched)
     return sum(int(w[i, j]) for i, j in matched)
@@ -219,7 +219,7 @@ def test_blossom_matcher_equals_rustworkx_on_large_sparse_graphs():
 def _fractional_start(n, w):
     # Called through a compiled wrapper: numba cannot box the arrays of a cached function
     # that was first compiled as a callee of another one ("descr is NULL").
-    return fractional._fractional_start(n, w)
+    return fractional.fractional_start(n, w)
 
 
 @pytest.mark.parametrize("seed", range(3))

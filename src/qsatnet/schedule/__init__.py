@@ -36,9 +36,9 @@ from __future__ import annotations
 import numpy as np
 
 from qsatnet.errors import QsatnetError
-from qsatnet.schedule.backoff import _greedy_backoff
-from qsatnet.schedule.exact import _exact
-from qsatnet.schedule.greedy import _global_greedy
+from qsatnet.schedule.backoff import greedy_backoff
+from qsatnet.schedule.exact import exact
+from qsatnet.schedule.greedy import global_greedy
 from qsatnet.schedule.reference import greedy_backoff_reference
 
 __all__ = ["SCHEDULERS", "greedy_backoff_reference", "greedy_backoff_with_stats", "schedule"]
@@ -104,10 +104,10 @@ def schedule(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, method="greedy-back
         raise QsatnetError(f"unknown scheduler {method!r}; choose one of {', '.join(SCHEDULERS)}")
     args = _check_inputs(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta)
     if method == "greedy-backoff":
-        return _greedy_backoff(*args)[0]
+        return greedy_backoff(*args)[0]
     if method == "global-greedy":
-        return _global_greedy(*args)
-    return _exact(*args)
+        return global_greedy(*args)
+    return exact(*args)
 
 
 def greedy_backoff_with_stats(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
@@ -121,4 +121,4 @@ def greedy_backoff_with_stats(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
         rounds that assigned at least one link; ``(n_samples,)`` bool, True where a component was
         too large for the compiled matching and went to rustworkx.
     """
-    return _greedy_backoff(*_check_inputs(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta))
+    return greedy_backoff(*_check_inputs(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta))

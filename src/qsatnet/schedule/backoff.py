@@ -1,21 +1,46 @@
-"""greedy-backoff: the compiled pass over all samples and its Python driver."""
+"""greedy-backoff (SPEC.md section 5, RECONSTRUCTED there): the compiled pass and its driver.
+
+Every sample runs rounds of: the best free satellite of every station pair with both receivers
+free (:func:`_best_satellite_per_pair`); a maximum-weight matching of the stations on those pair
+weights (:mod:`qsatnet.schedule.components`); then the matched pairs are assigned by descending
+weight, and a pair whose satellite an earlier pair took backs off to the next round
+(:func:`_assign_by_weight`). A round that assigns nothing ends the sample.
+
+One compiled pass (:func:`_gb_kernel`) runs the rounds of many samples without the GIL. A
+sample whose round has a component too large for the compiled matchers is suspended; its large
+components are matched by rustworkx (:func:`qsatnet.schedule.components.blossom_matching`) and
+the pass resumes the sample from there. On inputs without ties in the matching weights, every
+path gives the schedule of :func:`qsatnet.schedule.reference.greedy_backoff_reference`; with
+ties, each path picks one of the maximum-weight matchings, deterministically. The compiled
+blossom matcher rounds weights to 2^-46 (1.4e-14) of its component's heaviest edge, so
+matchings whose totals differ by less than that are treated as tied.
+"""
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
-from qsatnet.matching.blossom import _dense_blossom, _workspace_size
-from qsatnet.matching.subset_dp import _dp_matching
-from qsatnet.schedule.components import _blossom_matching, _find
+from qsatnet.matching import subset_dp
+from qsatnet.schedule.components import (
+    Suspended,
+    blossom_matching,
+    fix_forced_edges,
+    match_components,
+    new_station_graph,
+    split_components,
+)
 
 # A component of up to this many stations is matched by the subset DP (2^k * k steps: ~10 us at
 # 10, ~0.2 ms at 14); larger ones go to the blossom matcher, faster from about 11 stations on.
 _DP_MAX_STATIONS = 10
 
 # Up to this many stations a component goes to the compiled dense blossom matcher (O(k^3) time,
-# 24 (2k + 1)^2 bytes of state: 216 MB at 1500); larger ones to rustworkx. With its fractional
-# start the compiled matcher is ~4x faster than rustworkx even at ~600 stations.
+# about 36 (2k + 1)^2 bytes of work space per thread: 361 MB at 1500); larger ones to rustworkx.
+# With its fractional start the compiled matcher takes 6.6 ms on a 630-station component against
+# rustworkx's 40 ms (docs/benchmarks.md, the 1000-station shell).
 _BLOSSOM_MAX_STATIONS = 1500
 
 _HASH_MULT = np.uint64(11400714819323198485)  # 2^64 / golden ratio: Fibonacci hashing
@@ -23,6 +48,57 @@ _HASH_MULT = np.uint64(11400714819323198485)  # 2^64 / golden ratio: Fibonacci h
 # Sample status written by the compiled pass.
 _DONE = 0
 _SUSPENDED = 1
+
+Links = namedtuple(
+    "Links",
+    [
+        "offsets",  # (n_samples + 1,) int64: links of sample t are offsets[t]:offsets[t + 1]
+        "sat",  # (n_links,) int32 satellite
+        "sta_a",  # (n_links,) int32 first station, sta_a < sta_b
+        "sta_b",  # (n_links,) int32 second station
+        "rate",  # (n_links,) float64 rate, pairs/s, > 0
+    ],
+)
+
+Outcome = namedtuple(
+    "Outcome",
+    [
+        "chosen",  # (n_links,) bool scheduled links
+        "rounds",  # (n_samples,) int32 rounds that assigned at least one link
+        "status",  # (n_samples,) int8 _DONE or _SUSPENDED
+    ],
+)
+
+Given = namedtuple(
+    "Given",
+    [
+        "cnt",  # (n_samples,) int64 pairs of the given matching of a resumed sample, -1: none
+        "a",  # (n_links,) int32 first station of each, at the sample's own link offsets
+        "b",  # (n_links,) int32 second station
+    ],
+)
+
+PairTable = namedtuple(
+    "PairTable",
+    [
+        "keys",  # (2^bits,) int64 open-addressing table of station pairs a * n_sta + b, -1: empty
+        "vals",  # (2^bits,) int64 pair index of each key
+        "shift",  # uint64 64 - bits: the hash keeps the top bits
+        "pa",  # (n_pairs_max,) int32 first station of every pair of the round
+        "pb",  # (n_pairs_max,) int32 second station
+        "plink",  # (n_pairs_max,) int64 link of the pair's best free satellite
+        "pslot",  # (n_pairs_max,) int64 table slot of the pair (to clear it)
+    ],
+)
+
+Resources = namedtuple(
+    "Resources",
+    [
+        "sat_free",  # (n_sat,) bool satellite not yet taken in this sample
+        "sat_cnt",  # (n_sat,) int32 matched pairs wanting each satellite (scratch)
+        "sta_free",  # (n_sta,) bool station receiver not yet taken in this sample
+    ],
+)
 
 
 @njit(cache=True, nogil=True)
@@ -35,321 +111,206 @@ def _slot(keys, key, shift):
     return h
 
 
-
 @njit(cache=True, nogil=True)
-def _gb_kernel(
-    offsets,
-    sat,
-    sta_a,
-    sta_b,
-    rate,
-    n_sat,
-    n_sta,
-    samples,
-    ext_cnt,
-    ext_a,
-    ext_b,
-    chosen,
-    rounds,
-    status,
-    out_cnt,
-    out_a,
-    out_b,
-    out_w,
-    out_comp,
-    dp_max,
-    blossom_max,
-):
-    """Run greedy-backoff rounds on ``samples`` until each is done or meets a large component.
-
-    A suspended sample has written the edges of its large components into ``out_*`` at its own
-    link offsets (``out_cnt[t]`` of them, ``out_comp`` labels the component) and assigned nothing
-    in that round. Called again with the blossom matching of those edges in ``ext_*``
-    (``ext_cnt[t] >= 0``), it redoes that round identically, takes the given matching for the
-    large components, and carries on.
-    """
-    max_links = 1
-    for t in samples:
-        max_links = max(max_links, offsets[t + 1] - offsets[t])
+def _new_pair_table(max_links):
+    """A :data:`PairTable` for samples of up to ``max_links`` links (load factor <= 1/2)."""
     bits = 1
     while (1 << bits) < 2 * max_links:
         bits += 1
-    shift = np.uint64(64 - bits)
-    keys = np.full(1 << bits, -1, np.int64)
-    vals = np.zeros(1 << bits, np.int64)
-    # per pair of the current round
-    pa = np.empty(max_links, np.int32)
-    pb = np.empty(max_links, np.int32)
-    pw = np.empty(max_links, np.float64)
-    plink = np.empty(max_links, np.int64)
-    pslot = np.empty(max_links, np.int64)
-    ua = np.empty(max_links, np.int64)
-    ub = np.empty(max_links, np.int64)
-    matched = np.zeros(max_links, np.bool_)
-    edge_order = np.empty(max_links, np.int64)
-    # per station (global, then local to the round)
-    sat_free = np.ones(n_sat, np.bool_)
-    sat_cnt = np.zeros(n_sat, np.int32)
-    sta_free = np.ones(n_sta, np.bool_)
-    loc = np.full(n_sta, -1, np.int64)
-    nloc_max = min(n_sta, 2 * max_links)
-    gsta = np.empty(nloc_max, np.int64)
-    removed = np.zeros(nloc_max, np.bool_)
-    best1 = np.zeros(nloc_max, np.float64)
-    best2 = np.zeros(nloc_max, np.float64)
-    best1e = np.zeros(nloc_max, np.int64)
-    parent = np.empty(nloc_max, np.int64)
-    comp = np.empty(nloc_max, np.int64)
-    vstart = np.zeros(nloc_max + 1, np.int64)
-    estart = np.zeros(nloc_max + 1, np.int64)
-    vorder = np.empty(nloc_max, np.int64)
-    fill = np.empty(nloc_max + 1, np.int64)
-    lpos = np.empty(nloc_max, np.int64)
-    wmat = np.zeros((dp_max, dp_max), np.float64)
-    emat = np.zeros((dp_max, dp_max), np.int64)
-    f = np.empty(1 << dp_max, np.float64)
-    choice = np.empty(1 << dp_max, np.int64)
-    low = np.zeros(1 << dp_max, np.int64)  # lowest set bit of every subset
-    for m in range(1, 1 << dp_max):
-        low[m] = 0 if m & 1 else low[m >> 1] + 1
-    nbr = np.zeros(max(1, dp_max), np.int64)
+    return PairTable(
+        np.full(1 << bits, -1, np.int64),
+        np.zeros(1 << bits, np.int64),
+        np.uint64(64 - bits),
+        np.empty(max_links, np.int32),
+        np.empty(max_links, np.int32),
+        np.empty(max_links, np.int64),
+        np.empty(max_links, np.int64),
+    )
+
+
+@njit(cache=True, nogil=True)
+def _best_satellite_per_pair(lo, hi, links, n_sta, res, pt, pw):
+    """Step 1: the best free satellite of every station pair with both receivers free.
+
+    Ties go to the lower satellite. Returns the number of pairs; ``pw`` gets their weights.
+    """
+    n_pair = 0
+    for i in range(lo, hi):
+        s, a, b = links.sat[i], links.sta_a[i], links.sta_b[i]
+        if not (res.sat_free[s] and res.sta_free[a] and res.sta_free[b]):
+            continue
+        key = np.int64(a) * n_sta + b
+        h = _slot(pt.keys, key, pt.shift)
+        if pt.keys[h] == -1:
+            pt.keys[h] = key
+            pt.vals[h] = n_pair
+            pt.pa[n_pair], pt.pb[n_pair], pw[n_pair] = a, b, links.rate[i]
+            pt.plink[n_pair], pt.pslot[n_pair] = i, h
+            n_pair += 1
+        else:
+            p = pt.vals[h]
+            r = links.rate[i]
+            if r > pw[p] or (r == pw[p] and s < links.sat[pt.plink[p]]):
+                pw[p], pt.plink[p] = r, i
+    return n_pair
+
+
+@njit(cache=True, nogil=True)
+def _local_stations(n_pair, pt, sg):
+    """Step 2a: number the round's stations locally and write every pair's local end points."""
+    nloc = 0
+    for p in range(n_pair):
+        sg.matched[p] = False
+        for u in (pt.pa[p], pt.pb[p]):
+            if sg.loc[u] == -1:
+                sg.loc[u] = nloc
+                sg.gsta[nloc] = u
+                sg.removed[nloc] = False
+                nloc += 1
+        sg.edges.u[p], sg.edges.v[p] = sg.loc[pt.pa[p]], sg.loc[pt.pb[p]]
+    return nloc
+
+
+@njit(cache=True, nogil=True)
+def _take_given(t, base, given, pt, n_sta, sg):
+    """Step 2c of a resumed sample: the large components' matching computed outside."""
+    for k in range(given.cnt[t]):
+        j = base + k
+        h = _slot(pt.keys, np.int64(given.a[j]) * n_sta + given.b[j], pt.shift)
+        sg.matched[pt.vals[h]] = True
+
+
+@njit(cache=True, nogil=True)
+def _assign_order(n_pair, pt, links, res, sg, n_sta):
+    """Step 3a: the matched pairs, by descending weight (ties by (a, b)) if any two want one
+    satellite, else in pair order (the order does not matter then)."""
+    order_buf = sg.edge_order
+    n_match = 0
+    conflict = False
+    for p in range(n_pair):
+        if sg.matched[p]:
+            order_buf[n_match] = p
+            n_match += 1
+            s = links.sat[pt.plink[p]]
+            res.sat_cnt[s] += 1
+            if res.sat_cnt[s] > 1:
+                conflict = True
+    for k in range(n_match):
+        res.sat_cnt[links.sat[pt.plink[order_buf[k]]]] = 0
+    order = order_buf[:n_match].copy()
+    if conflict:
+        # descending weight, ties by (a, b): stable sort on weight over (a, b) order
+        pk = np.empty(n_match, np.int64)
+        for k in range(n_match):
+            pk[k] = np.int64(pt.pa[order[k]]) * n_sta + pt.pb[order[k]]
+        order = order[np.argsort(pk)]
+        negw = np.empty(n_match, np.float64)
+        for k in range(n_match):
+            negw[k] = -sg.edges.w[order[k]]
+        order = order[np.argsort(negw, kind="mergesort")]
+    return order
+
+
+@njit(cache=True, nogil=True)
+def _assign_by_weight(order, pt, links, res, chosen):
+    """Step 3b: take each pair whose satellite is still free; the others back off."""
+    assigned = 0
+    for k in range(order.shape[0]):
+        i = pt.plink[order[k]]
+        if res.sat_free[links.sat[i]]:
+            chosen[i] = True
+            res.sat_free[links.sat[i]] = False
+            res.sta_free[links.sta_a[i]] = False
+            res.sta_free[links.sta_b[i]] = False
+            assigned += 1
+    return assigned
+
+
+@njit(cache=True, nogil=True)
+def _set_taken(lo, hi, links, chosen, res, free):
+    """Mark the resources of the links ``lo:hi`` already chosen taken (``free`` False), or free
+    every resource of those links again (``free`` True)."""
+    for i in range(lo, hi):
+        if free or chosen[i]:
+            res.sat_free[links.sat[i]] = free
+            res.sta_free[links.sta_a[i]] = free
+            res.sta_free[links.sta_b[i]] = free
+
+
+@njit(cache=True, nogil=True)
+def _max_links(offsets, samples):
+    """Most links of any of ``samples`` (at least 1)."""
+    max_links = 1
+    for t in samples:
+        max_links = max(max_links, offsets[t + 1] - offsets[t])
+    return max_links
+
+
+@njit(cache=True, nogil=True)
+def _gb_kernel(links, n_sat, n_sta, samples, given, outcome, out, limits):
+    """Run greedy-backoff rounds on ``samples`` until each is done or meets a large component.
+
+    A suspended sample has written the edges of its large components into ``out`` at its own
+    link offsets (``out.cnt[t]`` of them, ``out.comp`` labels the component) and assigned
+    nothing in that round. Called again with the matching of those edges in ``given``
+    (``given.cnt[t] >= 0``), it redoes that round identically, takes the given matching for the
+    large components, and carries on.
+
+    Args:
+        links: :data:`Links`; n_sat, n_sta: satellites and stations.
+        samples: ``(k,)`` int64 samples to run; given: :data:`Given`; outcome: :data:`Outcome`;
+        out: :data:`qsatnet.schedule.components.Suspended`; limits: ``(dp_max, blossom_max)``.
+    """
+    max_links = _max_links(links.offsets, samples)
+    pt = _new_pair_table(max_links)
+    sg = new_station_graph(max_links, n_sta)
+    res = Resources(np.ones(n_sat, np.bool_), np.zeros(n_sat, np.int32), np.ones(n_sta, np.bool_))
+    dp_work = subset_dp.new_work(limits[0])
     # work spaces of the blossom matcher, grown to the largest component met
     ws = np.empty(0, np.int64)
     ws2 = np.empty(0, np.int64)
-
     for t in samples:
-        lo, hi = offsets[t], offsets[t + 1]
-        status[t] = _DONE
+        lo, hi = links.offsets[t], links.offsets[t + 1]
+        outcome.status[t] = _DONE
         if hi == lo:
             continue
-        for i in range(lo, hi):
-            if chosen[i]:
-                sat_free[sat[i]] = False
-                sta_free[sta_a[i]] = False
-                sta_free[sta_b[i]] = False
-        use_ext = ext_cnt[t] >= 0
+        _set_taken(lo, hi, links, outcome.chosen, res, False)
         # Rounds are truly sequential: each one sees the satellites and receivers the earlier
         # ones took.
         while True:
-            # 1. best free satellite of every station pair with both receivers free
-            n_pair = 0
-            for i in range(lo, hi):
-                s, a, b = sat[i], sta_a[i], sta_b[i]
-                if not (sat_free[s] and sta_free[a] and sta_free[b]):
-                    continue
-                key = np.int64(a) * n_sta + b
-                h = _slot(keys, key, shift)
-                if keys[h] == -1:
-                    keys[h] = key
-                    vals[h] = n_pair
-                    pa[n_pair], pb[n_pair], pw[n_pair] = a, b, rate[i]
-                    plink[n_pair], pslot[n_pair] = i, h
-                    n_pair += 1
-                else:
-                    p = vals[h]
-                    if rate[i] > pw[p] or (rate[i] == pw[p] and s < sat[plink[p]]):
-                        pw[p], plink[p] = rate[i], i
+            n_pair = _best_satellite_per_pair(lo, hi, links, n_sta, res, pt, sg.edges.w)
             if n_pair == 0:
                 break
-
-            # 2. maximum-weight matching of the stations on the pair weights
-            nloc = 0
-            for p in range(n_pair):
-                matched[p] = False
-                for u in (pa[p], pb[p]):
-                    if loc[u] == -1:
-                        loc[u] = nloc
-                        gsta[nloc] = u
-                        removed[nloc] = False
-                        nloc += 1
-                ua[p], ub[p] = loc[pa[p]], loc[pb[p]]
-            # An edge heavier than the heaviest other edges at both its ends is in every
-            # maximum-weight matching (swap it in for those two); such edges never touch.
-            while True:
-                for v in range(nloc):
-                    best1[v], best2[v], best1e[v] = 0.0, 0.0, -1
-                for p in range(n_pair):
-                    if removed[ua[p]] or removed[ub[p]]:
-                        continue
-                    w = pw[p]
-                    for v in (ua[p], ub[p]):
-                        if w > best1[v]:
-                            best2[v], best1[v], best1e[v] = best1[v], w, p
-                        elif w > best2[v]:
-                            best2[v] = w
-                fixed = 0
-                for p in range(n_pair):
-                    u, v = ua[p], ub[p]
-                    if removed[u] or removed[v]:
-                        continue
-                    mu = best2[u] if best1e[u] == p else best1[u]
-                    mv = best2[v] if best1e[v] == p else best1[v]
-                    if pw[p] > mu + mv:
-                        matched[p] = True
-                        removed[u] = True
-                        removed[v] = True
-                        fixed += 1
-                if fixed == 0:
-                    break
-            # connected components of what is left
+            nloc = _local_stations(n_pair, pt, sg)
+            fix_forced_edges(n_pair, nloc, sg)
+            n_comp = split_components(n_pair, nloc, sg)
+            n_big = assigned = 0
+            if n_comp:
+                use_given = given.cnt[t] >= 0
+                n_big, ws, ws2 = match_components(
+                    n_comp, sg, dp_work, ws, ws2, limits, out, lo, not use_given
+                )
+                if use_given:
+                    _take_given(t, lo, given, pt, n_sta, sg)
+                    given.cnt[t] = -1
             for v in range(nloc):
-                parent[v] = v
-            n_left = 0
+                sg.loc[sg.gsta[v]] = -1
+            if n_big == 0:
+                order = _assign_order(n_pair, pt, links, res, sg, n_sta)
+                assigned = _assign_by_weight(order, pt, links, res, outcome.chosen)
             for p in range(n_pair):
-                u, v = ua[p], ub[p]
-                if removed[u] or removed[v]:
-                    continue
-                n_left += 1
-                ru, rv = _find(parent, u), _find(parent, v)
-                if ru != rv:
-                    parent[max(ru, rv)] = min(ru, rv)
-            n_big = 0
-            if n_left:
-                n_comp = 0
-                for v in range(nloc):
-                    if removed[v]:
-                        continue
-                    r = _find(parent, v)
-                    if r == v:
-                        comp[v] = n_comp
-                        n_comp += 1
-                    else:
-                        comp[v] = comp[r]  # roots are the lowest member, seen first
-                for c in range(n_comp + 1):
-                    vstart[c] = 0
-                    estart[c] = 0
-                for v in range(nloc):
-                    if not removed[v]:
-                        vstart[comp[v] + 1] += 1
-                for p in range(n_pair):
-                    if not (removed[ua[p]] or removed[ub[p]]):
-                        estart[comp[ua[p]] + 1] += 1
-                for c in range(n_comp):
-                    vstart[c + 1] += vstart[c]
-                    estart[c + 1] += estart[c]
-                for c in range(n_comp):
-                    fill[c] = vstart[c]
-                for v in range(nloc):
-                    if not removed[v]:
-                        vorder[fill[comp[v]]] = v
-                        fill[comp[v]] += 1
-                for c in range(n_comp):
-                    fill[c] = estart[c]
-                for p in range(n_pair):
-                    if not (removed[ua[p]] or removed[ub[p]]):
-                        c = comp[ua[p]]
-                        edge_order[fill[c]] = p
-                        fill[c] += 1
-                base = offsets[t]
-                for c in range(n_comp):
-                    nv = vstart[c + 1] - vstart[c]
-                    ne = estart[c + 1] - estart[c]
-                    if nv == 2:
-                        matched[edge_order[estart[c]]] = True
-                    elif nv <= dp_max:
-                        _dp_matching(
-                            nv,
-                            vorder[vstart[c] :],
-                            edge_order[estart[c] :],
-                            ne,
-                            ua,
-                            ub,
-                            pw,
-                            lpos,
-                            wmat,
-                            emat,
-                            f,
-                            choice,
-                            low,
-                            nbr,
-                            matched,
-                        )
-                    elif nv <= blossom_max:
-                        if ws.shape[0] < _workspace_size(nv):
-                            ws = np.empty(_workspace_size(nv), np.int64)
-                            ws2 = np.empty(2 * nv * nv, np.int64)
-                        _dense_blossom(
-                            nv,
-                            vorder[vstart[c] :],
-                            edge_order[estart[c] :],
-                            ne,
-                            ua,
-                            ub,
-                            pw,
-                            lpos,
-                            matched,
-                            ws,
-                            ws2,
-                        )
-                    elif not use_ext:
-                        for k in range(estart[c], estart[c + 1]):
-                            p = edge_order[k]
-                            j = base + n_big
-                            out_a[j], out_b[j], out_w[j], out_comp[j] = pa[p], pb[p], pw[p], c
-                            n_big += 1
-                if use_ext:
-                    for k in range(ext_cnt[t]):
-                        j = base + k
-                        h = _slot(keys, np.int64(ext_a[j]) * n_sta + ext_b[j], shift)
-                        matched[vals[h]] = True
-                    use_ext = False
-                    ext_cnt[t] = -1
-            for v in range(nloc):
-                loc[gsta[v]] = -1
+                pt.keys[pt.pslot[p]] = -1
             if n_big:
-                for p in range(n_pair):
-                    keys[pslot[p]] = -1
-                status[t] = _SUSPENDED
-                out_cnt[t] = n_big
+                outcome.status[t] = _SUSPENDED
+                out.cnt[t] = n_big
                 break
-
-            # 3. assign by descending weight; a pair whose satellite is taken backs off
-            n_match = 0
-            conflict = False
-            for p in range(n_pair):
-                if matched[p]:
-                    edge_order[n_match] = p
-                    n_match += 1
-                    s = sat[plink[p]]
-                    sat_cnt[s] += 1
-                    if sat_cnt[s] > 1:
-                        conflict = True
-            for k in range(n_match):
-                sat_cnt[sat[plink[edge_order[k]]]] = 0
-            order = edge_order[:n_match].copy()
-            if conflict:
-                # descending weight, ties by (a, b): stable sort on weight over (a, b) order
-                pk = np.empty(n_match, np.int64)
-                for k in range(n_match):
-                    pk[k] = np.int64(pa[order[k]]) * n_sta + pb[order[k]]
-                order = order[np.argsort(pk)]
-                negw = np.empty(n_match, np.float64)
-                for k in range(n_match):
-                    negw[k] = -pw[order[k]]
-                order = order[np.argsort(negw, kind="mergesort")]
-            assigned = 0
-            for k in range(n_match):
-                p = order[k]
-                i = plink[p]
-                if sat_free[sat[i]]:
-                    chosen[i] = True
-                    sat_free[sat[i]] = False
-                    sta_free[sta_a[i]] = False
-                    sta_free[sta_b[i]] = False
-                    assigned += 1
-            for p in range(n_pair):
-                keys[pslot[p]] = -1
             if assigned == 0:
                 break
-            rounds[t] += 1
-        for i in range(lo, hi):
-            sat_free[sat[i]] = True
-            sta_free[sta_a[i]] = True
-            sta_free[sta_b[i]] = True
+            outcome.rounds[t] += 1
+        _set_taken(lo, hi, links, outcome.chosen, res, True)
 
 
-
-def _greedy_backoff(
+def greedy_backoff(
     offsets,
     sat,
     sta_a,
@@ -360,55 +321,47 @@ def _greedy_backoff(
     dp_max=_DP_MAX_STATIONS,
     blossom_max=_BLOSSOM_MAX_STATIONS,
 ):
-    """``(mask, rounds, fallback)`` of greedy-backoff on checked inputs (see the module doc)."""
+    """``(mask, rounds, fallback)`` of greedy-backoff on checked inputs (see the module doc).
+
+    Args:
+        offsets, sat, sta_a, sta_b, rate, n_sat, n_sta: as for :func:`qsatnet.schedule.schedule`,
+            already in the kernel dtypes.
+        dp_max, blossom_max: largest component for the subset DP and for the compiled blossom
+            matcher; larger ones go to rustworkx.
+
+    Returns:
+        ``(n_links,)`` bool scheduled links; ``(n_samples,)`` int32 rounds that assigned at least
+        one link; ``(n_samples,)`` bool, True where a component went to rustworkx.
+    """
     n_samples = offsets.shape[0] - 1
     n_links = sat.shape[0]
-    chosen = np.zeros(n_links, np.bool_)
-    rounds = np.zeros(n_samples, np.int32)
+    outcome = Outcome(
+        np.zeros(n_links, np.bool_), np.zeros(n_samples, np.int32), np.zeros(n_samples, np.int8)
+    )
     fallback = np.zeros(n_samples, np.bool_)
     if n_links == 0:
-        return chosen, rounds, fallback
-    status = np.zeros(n_samples, np.int8)
-    ext_cnt = np.full(n_samples, -1, np.int64)
-    ext_a = np.zeros(n_links, np.int32)
-    ext_b = np.zeros(n_links, np.int32)
-    out_cnt = np.zeros(n_samples, np.int64)
-    out_a = np.zeros(n_links, np.int32)
-    out_b = np.zeros(n_links, np.int32)
-    out_w = np.zeros(n_links, np.float64)
-    out_comp = np.zeros(n_links, np.int64)
+        return outcome.chosen, outcome.rounds, fallback
+    links = Links(offsets, sat, sta_a, sta_b, rate)
+    given = Given(
+        np.full(n_samples, -1, np.int64), np.zeros(n_links, np.int32), np.zeros(n_links, np.int32)
+    )
+    out = Suspended(
+        np.zeros(n_samples, np.int64),
+        np.zeros(n_links, np.int32),
+        np.zeros(n_links, np.int32),
+        np.zeros(n_links, np.float64),
+        np.zeros(n_links, np.int64),
+    )
     samples = np.flatnonzero(np.diff(offsets) > 0)
     while samples.shape[0]:
         # Compiled without the GIL: the simulator schedules chunks of samples in threads.
-        _gb_kernel(
-            offsets,
-            sat,
-            sta_a,
-            sta_b,
-            rate,
-            n_sat,
-            n_sta,
-            samples,
-            ext_cnt,
-            ext_a,
-            ext_b,
-            chosen,
-            rounds,
-            status,
-            out_cnt,
-            out_a,
-            out_b,
-            out_w,
-            out_comp,
-            dp_max,
-            blossom_max,
-        )
-        samples = samples[status[samples] == _SUSPENDED]
+        _gb_kernel(links, n_sat, n_sta, samples, given, outcome, out, (dp_max, blossom_max))
+        samples = samples[outcome.status[samples] == _SUSPENDED]
         fallback[samples] = True
         for t in samples.tolist():
-            sl = slice(offsets[t], offsets[t] + out_cnt[t])
-            m = _blossom_matching(out_a[sl], out_b[sl], out_w[sl], out_comp[sl])
-            ext_cnt[t] = m.shape[0]
-            ext_a[offsets[t] : offsets[t] + m.shape[0]] = m[:, 0]
-            ext_b[offsets[t] : offsets[t] + m.shape[0]] = m[:, 1]
-    return chosen, rounds, fallback
+            sl = slice(offsets[t], offsets[t] + out.cnt[t])
+            m = blossom_matching(out.a[sl], out.b[sl], out.w[sl], out.comp[sl])
+            given.cnt[t] = m.shape[0]
+            given.a[offsets[t] : offsets[t] + m.shape[0]] = m[:, 0]
+            given.b[offsets[t] : offsets[t] + m.shape[0]] = m[:, 1]
+    return outcome.chosen, outcome.rounds, fallback

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qsatnet.schedule.components import _find
+from qsatnet.schedule.components import find
 
 
 @njit(cache=True, nogil=True)
@@ -24,11 +24,11 @@ def _conflict_components(offsets, sat, sta_a, sta_b, n_sat, n_sta):
         for i in range(lo, hi):
             s = np.int64(sat[i])
             for v in (n_sat + np.int64(sta_a[i]), n_sat + np.int64(sta_b[i])):
-                ru, rv = _find(parent, s), _find(parent, v)
+                ru, rv = find(parent, s), find(parent, v)
                 if ru != rv:
                     parent[max(ru, rv)] = min(ru, rv)
         for i in range(lo, hi):
-            r = _find(parent, sat[i])
+            r = find(parent, sat[i])
             if root_link[r] == -1:
                 root_link[r] = i
             label[i] = root_link[r]
@@ -39,7 +39,7 @@ def _conflict_components(offsets, sat, sta_a, sta_b, n_sat, n_sta):
     return label
 
 
-def _exact(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
+def exact(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
     from scipy.optimize import LinearConstraint, milp
     from scipy.sparse import csr_array
 

@@ -55,7 +55,7 @@ def _gg_kernel(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, chosen):
             sta_free[sta_b[i]] = True
 
 
-def _global_greedy(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
+def global_greedy(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta):
     chosen = np.zeros(sat.shape[0], np.bool_)
     if sat.shape[0]:
         _gg_kernel(offsets, sat, sta_a, sta_b, rate, n_sat, n_sta, chosen)

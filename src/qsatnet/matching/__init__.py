@@ -14,6 +14,8 @@ for the matched edges ``p`` of the component.
 
 from collections import namedtuple
 
+from numba import njit
+
 EdgeList = namedtuple(
     "EdgeList",
     [
@@ -22,3 +24,11 @@ EdgeList = namedtuple(
         "w",  # (n_edges,) float64 weight, > 0
     ],
 )
+
+# Kernels that take a record of arrays and allocate nothing are compiled without NRT reference
+# counting: with it, every call increfs and decrefs each array of the record on entry and exit
+# (19 for the blossom matcher's state), which made the matcher 20-35% slower on graphs of 12-60
+# vertices in an A/B run against the build that passed arrays one by one. The caller owns the
+# arrays for the whole call, so no count is needed. Such a kernel must not allocate, nor call
+# one that returns a new array.
+no_refcount = njit(cache=True, nogil=True, _nrt=False)

@@ -53,6 +53,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from qsatnet.matching import no_refcount
 from qsatnet.matching.fractional import fractional_start
 
 BlossomState = namedtuple(
@@ -88,13 +89,13 @@ _NX, _STAMP, _QH, _QT = 0, 1, 2, 3
 _FREE, _OUTER, _INNER = -1, 0, 1
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _slack_of(a, b, bs):
     """Slack lab_u + lab_v - 2 w of the edge stored for the pair of ids (a, b)."""
     return bs.lab[bs.g[a, b, 0]] + bs.lab[bs.g[a, b, 1]] - 2 * bs.g[a, b, 2]
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _q_push(x, bs):
     """Queue every vertex inside blossom (or vertex) ``x``."""
     n = bs.n
@@ -112,7 +113,7 @@ def _q_push(x, bs):
                 sp += 1
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _set_st(x, b, bs):
     """Make ``b`` the top-level blossom of everything inside ``x``."""
     n = bs.n
@@ -128,7 +129,7 @@ def _set_st(x, b, bs):
                 sp += 1
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _update_slack(u, x, bs):
     """Keep vertex ``u`` as the slack source of id ``x`` if its edge to ``x`` is tighter."""
     s0 = bs.slack[x]
@@ -136,7 +137,7 @@ def _update_slack(u, x, bs):
         bs.slack[x] = u
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _set_slack(x, bs):
     """Recompute the least-slack outer vertex of id ``x`` from scratch."""
     n = bs.n
@@ -146,7 +147,7 @@ def _set_slack(x, bs):
             _update_slack(u, x, bs)
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _get_pr(b, xr, bs):
     """Position of sub-blossom ``xr`` in the cycle of ``b``, reorienting so it is even."""
     ln = bs.flower_len[b]
@@ -163,7 +164,7 @@ def _get_pr(b, xr, bs):
     return pr
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _set_match(u0, v0, bs):
     """Match id ``u0`` along its stored edge to ``v0``, re-pairing inside blossoms."""
     n = bs.n
@@ -188,7 +189,7 @@ def _set_match(u0, v0, bs):
             _rotate(u, pr, bs)
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _rotate(b, pr, bs):
     """Rotate the cycle of blossom ``b`` so that its sub-blossom at position ``pr`` comes first."""
     ln = bs.flower_len[b]
@@ -198,7 +199,7 @@ def _rotate(b, pr, bs):
         bs.flower[b, i] = bs.cycle[i]
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _augment(u, v, bs):
     """Flip the alternating path from outer id ``u`` (joined to ``v``) up to its tree's root."""
     while True:
@@ -211,7 +212,7 @@ def _augment(u, v, bs):
         u, v = w, xnv
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _expose(x, tv, bs):
     """Leave vertex ``tv`` exposed: make it the base of its top-level id ``x`` and flip the path
     from ``x`` to the root of its tree, whose root gets matched."""
@@ -234,7 +235,7 @@ def _expose(x, tv, bs):
         _augment(w, xnv, bs)
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _get_lca(u, v, bs):
     """Nearest common ancestor of outer ids ``u`` and ``v`` in the forest (0: different trees)."""
     bs.count[_STAMP] += 1
@@ -251,7 +252,7 @@ def _get_lca(u, v, bs):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _add_blossom(u, lca, v, bs):
     """Shrink the odd cycle through ``u``, ``lca`` and ``v`` into a new outer blossom."""
     n = bs.n
@@ -311,7 +312,7 @@ def _add_blossom(u, lca, v, bs):
     _set_slack(b, bs)
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _expand_blossom(b, bs):
     """Expand inner blossom ``b`` (dual zero), relabelling the path through it in the tree."""
     ln = bs.flower_len[b]
@@ -337,7 +338,7 @@ def _expand_blossom(b, bs):
     bs.st[b] = 0
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _on_found_edge(eu, ev, bs):
     """Grow the forest along the tight edge (eu, ev); True if it augmented the matching."""
     u = bs.st[eu]
@@ -367,7 +368,7 @@ def _on_found_edge(eu, ev, bs):
 
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _plant_forest(bs):
     """Start a phase: every exposed top-level id of positive base dual is an outer root."""
     n = bs.n
@@ -390,7 +391,7 @@ def _plant_forest(bs):
     return bs.count[_QT] != 0
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _scan_queue(bs):
     """Grow the forest from the queued outer vertices along tight edges; True if it augmented.
 
@@ -426,7 +427,7 @@ def _scan_queue(bs):
     return False
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _dual_step(bs):
     """Change the duals by the largest step that keeps them feasible (Galil's delta).
 
@@ -466,7 +467,7 @@ def _dual_step(bs):
     return zero
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _take_tight_edges(bs):
     """After a dual step: follow the least-slack edges that became tight; True if augmented."""
     bs.count[_QH] = 0
@@ -479,7 +480,7 @@ def _take_tight_edges(bs):
     return False
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _search(bs):
     """One primal-dual phase: True if the matching grew, False if it is optimal."""
     if not _plant_forest(bs):
@@ -543,7 +544,7 @@ def _carve(n, ws):
     )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _load_graph(bs, wint):
     """Write the vertex block of ``g``, the adjacency lists, and every id as its own blossom."""
     n = bs.n

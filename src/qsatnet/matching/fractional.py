@@ -33,6 +33,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from qsatnet.matching import no_refcount
+
 _INF = np.int64(1) << 62
 # Costs in one table, without a branch: a missing edge costs _NEVER, above any path that uses
 # real edges only (potentials stay below 2^59), so no search ever takes one.
@@ -126,7 +128,7 @@ def _new_assignment(n, wint):
     )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _assign_row(i, n, asg):
     """Assign row ``i`` along a shortest augmenting path, updating the potentials."""
     asg.row_of[0] = i

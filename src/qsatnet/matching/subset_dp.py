@@ -21,6 +21,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from qsatnet.matching import no_refcount
+
 SubsetWork = namedtuple(
     "SubsetWork",
     [
@@ -50,7 +52,7 @@ def new_work(k_max):
     )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def match_component(nv, verts, edges, ne, graph, lpos, matched, work):
     """Exact maximum-weight matching of one small component by DP over its vertex subsets.
 

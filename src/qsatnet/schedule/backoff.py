@@ -23,7 +23,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from qsatnet.matching import subset_dp
+from qsatnet.matching import no_refcount, subset_dp
 from qsatnet.schedule.components import (
     Suspended,
     blossom_matching,
@@ -128,7 +128,7 @@ def _new_pair_table(max_links):
     )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _best_satellite_per_pair(lo, hi, links, n_sta, res, pt, pw):
     """Step 1: the best free satellite of every station pair with both receivers free.
 
@@ -155,7 +155,7 @@ def _best_satellite_per_pair(lo, hi, links, n_sta, res, pt, pw):
     return n_pair
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _local_stations(n_pair, pt, sg):
     """Step 2a: number the round's stations locally and write every pair's local end points."""
     nloc = 0
@@ -171,7 +171,7 @@ def _local_stations(n_pair, pt, sg):
     return nloc
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _take_given(t, base, given, pt, n_sta, sg):
     """Step 2c of a resumed sample: the large components' matching computed outside."""
     for k in range(given.cnt[t]):
@@ -211,7 +211,7 @@ def _assign_order(n_pair, pt, links, res, sg, n_sta):
     return order
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _assign_by_weight(order, pt, links, res, chosen):
     """Step 3b: take each pair whose satellite is still free; the others back off."""
     assigned = 0
@@ -226,7 +226,7 @@ def _assign_by_weight(order, pt, links, res, chosen):
     return assigned
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _set_taken(lo, hi, links, chosen, res, free):
     """Mark the resources of the links ``lo:hi`` already chosen taken (``free`` False), or free
     every resource of those links again (``free`` True)."""

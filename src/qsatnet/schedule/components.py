@@ -20,7 +20,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from qsatnet.matching import EdgeList, blossom, subset_dp
+from qsatnet.matching import EdgeList, blossom, no_refcount, subset_dp
 
 StationGraph = namedtuple(
     "StationGraph",
@@ -93,7 +93,7 @@ def find(parent, v):
     return v
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def fix_forced_edges(n_pair, nloc, sg):
     """Match every edge heavier than the heaviest other edges at both its ends, repeatedly."""
     e = sg.edges
@@ -125,7 +125,7 @@ def fix_forced_edges(n_pair, nloc, sg):
             return
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _label_components(n_pair, nloc, sg):
     """Union the stations left along their edges; return the number of edges left."""
     e = sg.edges
@@ -143,7 +143,7 @@ def _label_components(n_pair, nloc, sg):
     return n_left
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def split_components(n_pair, nloc, sg):
     """Group the stations and edges left by connected component; return the component count.
 

@@ -81,18 +81,17 @@ WORKLOADS = {
 
 def _simulated_links():
     """Candidate links of one day of the default scenario, from the simulator's own geometry."""
+    from qsatnet.candidates import candidate_links
     from qsatnet.orbits import Constellation, time_grid_s
     from qsatnet.scenario import Scenario
-    from qsatnet.simulation import candidate_links, scenario_stations
+    from qsatnet.simulation import scenario_stations
 
     sc = Scenario()
     stations = scenario_stations(sc)
     const = Constellation.from_planes(sc.orbits, sc.altitude_km)
     t_s = time_grid_s(sc.duration_s, sc.step_s)
-    lt, ls, la, lb, lr = candidate_links(sc, stations, t_s, const)
-    offsets = np.searchsorted(lt, np.arange(t_s.shape[0] + 1)).astype(np.int64)
-    links = (offsets, ls.astype(np.int32), la.astype(np.int32), lb.astype(np.int32), lr)
-    return links, const.n_satellites, len(stations)
+    links = candidate_links(sc, stations, t_s, const)
+    return links.arrays()[:5], links.n_sat, links.n_sta
 
 
 def _time(n_runs, fn, *args, **kwargs):

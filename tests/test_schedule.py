@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from numba import njit
 
 from qsatnet import schedule as sched
+from qsatnet.candidates import CandidateLinks
 from qsatnet.errors import QsatnetError
 from qsatnet.matching import blossom, fractional
 from qsatnet.schedule import SCHEDULERS, backoff, greedy, greedy_backoff_reference, schedule
@@ -127,7 +128,7 @@ def test_every_matching_path_equals_reference():
     """Shrunk size limits send components to the DP, the compiled blossom and rustworkx."""
     rng = np.random.default_rng(7)
     inst = random_links(rng, 12, 6, 18, 0.12)
-    args = sched._check_inputs(*inst)
+    args = CandidateLinks(*inst).arrays()
     ref = greedy_backoff_reference(*inst)
     paths = {"dp+blossom": (4, 40), "dp+rustworkx": (4, 0), "all three": (4, 9), "dp": (16, 0)}
     for name, (dp_max, blossom_max) in paths.items():

@@ -5,14 +5,6 @@
 >>> result.rate_epr_per_s                                              # doctest: +SKIP
 """
 
-import os as _os
-
-# The GP's matrices are small: BLAS threads only contend with the simulator's worker processes
-# (a 30-step BO run was 20x slower with two threads on a busy 2-core machine). Set before NumPy
-# loads; an explicit user setting wins.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
-
 __version__ = "0.1.0"
 __all__ = ["OrbitPlane", "Scenario", "SimulationResult", "simulate", "QsatnetError", "__version__"]
 

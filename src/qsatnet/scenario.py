@@ -18,7 +18,9 @@ from typing import Any
 from qsatnet import constants as C
 from qsatnet.errors import QsatnetError
 
-SCHEDULER_NAMES = ("greedy-backoff", "global-greedy", "exact")
+# The one list of schedulers (qsatnet.schedule implements them) and of amplitude normalisations
+# (qsatnet.source.fock_amplitudes).
+SCHEDULERS = ("greedy-backoff", "global-greedy", "exact")
 NORMALIZATIONS = ("physical", "legacy")
 
 
@@ -160,9 +162,9 @@ class Scenario:
             )
         if not 0.0 <= self.min_fidelity <= 1.0:
             raise QsatnetError(f"min_fidelity = {self.min_fidelity} must lie in [0, 1]")
-        if self.scheduler not in SCHEDULER_NAMES:
+        if self.scheduler not in SCHEDULERS:
             raise QsatnetError(
-                f"unknown scheduler '{self.scheduler}'; use one of {', '.join(SCHEDULER_NAMES)}"
+                f"unknown scheduler '{self.scheduler}'; use one of {', '.join(SCHEDULERS)}"
             )
         if self.amplitude_normalization not in NORMALIZATIONS:
             raise QsatnetError(

@@ -14,20 +14,15 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba
 import numpy as np
 
 from qsatnet import link, source
+from qsatnet.candidates import candidate_links, source_model
 from qsatnet.errors import QsatnetError
-from qsatnet.geometry import (
-    elevation_and_range,
-    projection_threshold_km,
-    station_ecef_km,
-    visible_triples,
-)
+from qsatnet.geometry import elevation_and_range, station_ecef_km
 from qsatnet.orbits import Constellation, time_grid_s
 from qsatnet.scenario import Scenario
-from qsatnet.schedule import schedule
+from qsatnet.schedule import schedule_links
 from qsatnet.stations import Stations, load_stations
 
 # Upper bound on the candidate links of one scheduler call: a backstop for a chunk busier than
@@ -138,136 +133,6 @@ def scenario_stations(scenario: Scenario) -> Stations:
     return _cached_stations(scenario.stations, scenario.station_seed, scenario.station_count)
 
 
-@dataclass(frozen=True)
-class _PairModel:
-    succ: np.ndarray  # (5, 5) P_succ coefficients, [i, k] -> eta_a^i eta_b^k
-    phi: np.ndarray  # (5, 5) unnormalised <Phi+|rho|Phi+> coefficients
-    repetition_rate_hz: float
-
-
-def _pair_model(scenario: Scenario) -> _PairModel:
-    return _pair_model_of(
-        scenario.sky_radiance_uw_per_cm2_sr_nm,
-        scenario.fov_sr,
-        scenario.rx_radius_m,
-        scenario.filter_bandwidth_nm,
-        scenario.detection_window_ns,
-        scenario.wavelength_nm,
-        scenario.mean_photon_number,
-        scenario.amplitude_normalization,
-        scenario.repetition_rate_hz,
-    )
-
-
-@lru_cache(maxsize=64)
-def _pair_model_of(
-    sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm, mu, normalization,
-    repetition_rate_hz,
-) -> _PairModel:
-    # Cached: the enumeration takes ~2 ms, and every chunk of every simulated day needs it.
-    p_dark = source.dark_click_probability(
-        sky_radiance * 1e-6 / 1e-4 / 1e-9,
-        fov_sr,
-        rx_radius_m,
-        filter_nm * 1e-9,
-        window_ns * 1e-9,
-        wavelength_nm * 1e-9,
-    )
-    amplitudes = source.fock_amplitudes(mu, normalization)
-    # Every station shares one sky radiance, so the pair's larger P_d is that common value.
-    succ, phi = source.pair_polynomials(amplitudes, p_dark)
-    succ = np.ascontiguousarray(succ, np.float64)
-    phi = np.ascontiguousarray(phi, np.float64)
-    succ.flags.writeable = False
-    phi.flags.writeable = False
-    return _PairModel(succ, phi, repetition_rate_hz)
-
-
-@numba.njit(cache=True, nogil=True)
-def _group_starts(t_idx, s_idx):
-    n = t_idx.shape[0]
-    starts = [0]
-    for k in range(1, n):
-        if t_idx[k] != t_idx[k - 1] or s_idx[k] != s_idx[k - 1]:
-            starts.append(k)
-    starts.append(n)
-    return np.array(starts, np.int64)
-
-
-@numba.njit(cache=True, nogil=True)
-def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
-    # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
-    n_groups = starts.shape[0] - 1
-    total = 0
-    for q in range(n_groups):
-        m = starts[q + 1] - starts[q]
-        total += m * (m - 1) // 2
-    lt = np.empty(total, np.int32)
-    ls = np.empty(total, np.int32)
-    la = np.empty(total, np.int32)
-    lb = np.empty(total, np.int32)
-    lr = np.empty(total, np.float64)
-    k = 0
-    row_s = np.empty(succ.shape[1])
-    row_f = np.empty(phi.shape[1])
-    for q in range(n_groups):
-        lo, hi = starts[q], starts[q + 1]
-        for i in range(lo, hi):
-            # Collapse the eta_a powers once per station: row[k] = sum_i c[i, k] eta_a^i.
-            for c in range(succ.shape[1]):
-                acc_s = 0.0
-                acc_f = 0.0
-                for d in range(succ.shape[0] - 1, -1, -1):
-                    acc_s = acc_s * eta[i] + succ[d, c]
-                    acc_f = acc_f * eta[i] + phi[d, c]
-                row_s[c] = acc_s
-                row_f[c] = acc_f
-            for j in range(i + 1, hi):
-                p = 0.0
-                for c in range(row_s.shape[0] - 1, -1, -1):
-                    p = p * eta[j] + row_s[c]
-                r = rep_hz * p
-                if r < min_rate:
-                    continue
-                if min_fid > 0.0:
-                    f = 0.0
-                    for c in range(row_f.shape[0] - 1, -1, -1):
-                        f = f * eta[j] + row_f[c]
-                    if f < min_fid * p:
-                        continue
-                lt[k] = t_idx[i]
-                ls[k] = s_idx[i]
-                la[k] = g_idx[i]
-                lb[k] = g_idx[j]
-                lr[k] = r
-                k += 1
-    return lt[:k], ls[:k], la[:k], lb[:k], lr[:k]
-
-
-def candidate_links(scenario: Scenario, stations: Stations, t_s: np.ndarray, constellation=None):
-    """Every candidate link at the given sample times.
-
-    Returns:
-        ``(t, sat, a, b, rate)`` arrays of shape ``(n_links,)``: the local sample index into
-        ``t_s``, satellite, stations a < b, and rate in pairs/s; sorted by (t, sat, a, b).
-    """
-    const = constellation or Constellation.from_planes(scenario.orbits, scenario.altitude_km)
-    model = _pair_model(scenario)
-    unit, radius = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)
-    p_min = projection_threshold_km(
-        const.semi_major_axis_km, radius, np.radians(scenario.min_elevation_deg)
-    )
-    sat = const.positions_ecef_km(t_s, scenario.j2)
-    t_idx, s_idx, g_idx, p = visible_triples(sat, unit, p_min)
-    elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g_idx])
-    eta = link.transmissivity(elev, slant, scenario)
-    starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
-    return _build_links(
-        starts, t_idx, s_idx, g_idx, eta, model.succ, model.phi,
-        model.repetition_rate_hz, scenario.min_rate_epr_per_s, scenario.min_fidelity,
-    )
-
-
 def simulate(
     scenario: Scenario, stations: Stations | None = None, *, threads: int | None = None
 ) -> SimulationResult:
@@ -286,7 +151,6 @@ def simulate(
     start = time.perf_counter()
     stations = stations if stations is not None else scenario_stations(scenario)
     const = Constellation.from_planes(scenario.orbits, scenario.altitude_km)
-    n_sat, n_sta = const.n_satellites, len(stations)
     t_all = time_grid_s(scenario.duration_s, scenario.step_s)
     n_t = t_all.shape[0]
     n_threads = thread_count(threads)
@@ -297,29 +161,34 @@ def simulate(
     # Large constellations over many stations have ~10^5-10^6 links per sample: size the chunks
     # from the busiest of a few probed samples (with a margin of two) so that memory stays bounded.
     probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
-    probe_t = candidate_links(scenario, stations, t_all[probe], const)[0]
-    busiest = int(np.bincount(probe_t, minlength=probe.size).max()) if probe_t.size else 0
+    probe_links = candidate_links(scenario, stations, t_all[probe], const)
+    busiest = int(np.diff(probe_links.offsets).max())
     per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
 
-    model = _pair_model(scenario)
+    model = source_model(scenario)
 
     def run_chunk(lo: int) -> tuple:
         """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``."""
         t_chunk = t_all[lo : lo + per_chunk]
-        lt, ls, la, lb, lr = candidate_links(scenario, stations, t_chunk, const)
-        offsets = np.searchsorted(lt, np.arange(t_chunk.shape[0] + 1)).astype(np.int64)
+        links = candidate_links(scenario, stations, t_chunk, const)
+        offsets = links.offsets
         out = []
         # Schedule in batches of whole samples so that memory stays bounded.
         b0 = 0
         while b0 < t_chunk.shape[0]:
             b1 = int(np.searchsorted(offsets, offsets[b0] + _MAX_LINKS_PER_BATCH, side="right")) - 1
             b1 = min(max(b1, b0 + 1), t_chunk.shape[0])
-            sl = slice(offsets[b0], offsets[b1])
-            mask = schedule(
-                offsets[b0 : b1 + 1] - offsets[b0], ls[sl], la[sl], lb[sl], lr[sl],
-                n_sat, n_sta, scenario.scheduler,
+            batch = links.samples(b0, b1)
+            mask = schedule_links(batch, scenario.scheduler)
+            out.append(
+                (
+                    batch.sample_of_link()[mask] + (lo + b0),
+                    batch.sat[mask],
+                    batch.sta_a[mask],
+                    batch.sta_b[mask],
+                    batch.rate_epr_per_s[mask],
+                )
             )
-            out.append((lt[sl][mask] + lo, ls[sl][mask], la[sl][mask], lb[sl][mask], lr[sl][mask]))
             b0 = b1
         t, s, a, b, r = (np.concatenate([o[i] for o in out]) for i in range(5))
         # fidelity of the scheduled links, from their geometry at their own samples

@@ -31,8 +31,7 @@ import numpy as np
 
 from qsatnet import constants
 from qsatnet.errors import QsatnetError
-
-NORMALIZATIONS = ("physical", "legacy")
+from qsatnet.scenario import NORMALIZATIONS
 
 # Largest photon number kept per source mode (SPEC.md section 4): c_0, c_1, c_2.
 MAX_PHOTONS_PER_MODE = 2

@@ -15,11 +15,31 @@ References:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, lapack, solve_triangular
 from scipy.optimize import minimize
+from threadpoolctl import ThreadpoolController
 
 SQRT5 = np.sqrt(5.0)
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    # Built once: inspecting the loaded libraries takes ~9 ms, a limit through it ~0.4 ms.
+    return ThreadpoolController()
+
+
+def single_blas_thread():
+    """Context manager: BLAS on one thread while the GP is fitted or asked.
+
+    The GP's matrices are small (at most a few thousand rows), so BLAS threads only contend with
+    the simulator's threads and worker processes: a 30-step BO run was 20x slower with two BLAS
+    threads on a busy 2-core machine. Scoped here rather than set for the whole process, so the
+    rest of a program keeps its own BLAS settings.
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")
 LOG_2PI = np.log(2.0 * np.pi)
 
 # Bounds for unit-cube inputs and standardised targets. Lengthscales above ~10 make a dimension

@@ -38,7 +38,7 @@ from scipy.special import erfcx, ndtr
 from scipy.stats import qmc
 
 from qsatnet.errors import QsatnetError
-from qsatnet.search.gp import GPPosterior, fit_hyperparameters
+from qsatnet.search.gp import GPPosterior, fit_hyperparameters, single_blas_thread
 
 METHODS = ("bo-lcb", "bo-ei", "ga", "random")
 
@@ -500,14 +500,15 @@ class BayesianOptimizer(Optimizer):
             restarts = (
                 self.options["n_restarts"] if n_ok <= self.options["restart_max_points"] else 0
             )
-            self.theta = fit_hyperparameters(
-                self._u[ok],
-                self._standardised(ok),
-                self._rng,
-                theta0=self.theta,
-                n_restarts=restarts,
-                maxiter=self.options["fit_maxiter"],
-            )
+            with single_blas_thread():
+                self.theta = fit_hyperparameters(
+                    self._u[ok],
+                    self._standardised(ok),
+                    self._rng,
+                    theta0=self.theta,
+                    n_restarts=restarts,
+                    maxiter=self.options["fit_maxiter"],
+                )
             self._n_at_fit = n_ok
             self.n_fits += 1
 
@@ -571,6 +572,10 @@ class BayesianOptimizer(Optimizer):
         return best_u
 
     def _ask(self, n: int) -> np.ndarray:
+        with single_blas_thread():
+            return self._ask_points(n)
+
+    def _ask_points(self, n: int) -> np.ndarray:
         out = np.empty((n, self.dim))
         post = incumbent = None
         for i in range(n):

@@ -265,21 +265,35 @@ def test_beats_random_search_median(method, function, budget):
 # -- method-specific pieces ------------------------------------------------------------------
 
 
+def _in_some_blx_box(points, pool, alpha):
+    """For each point ``(n, dim)``, whether some pair of distinct pool members' BLX-alpha box
+    (per gene: their interval widened by alpha of its length on both sides, clipped to [0, 1])
+    holds it in every gene at once."""
+    lo = np.minimum(pool[:, None, :], pool[None, :, :])
+    hi = np.maximum(pool[:, None, :], pool[None, :, :])
+    span = hi - lo
+    lo, hi = np.clip(lo - alpha * span, 0, 1), np.clip(hi + alpha * span, 0, 1)
+    eps = 1e-12
+    inside = (points[:, None, None, :] >= lo - eps) & (points[:, None, None, :] <= hi + eps)
+    distinct = ~np.eye(pool.shape[0], dtype=bool)
+    return (inside.all(axis=-1) & distinct).any(axis=(1, 2))
+
+
 def test_ga_generation_layout():
-    opt = make_optimizer("ga", ODD_BOX, seed=0)
+    # Without mutation a child is a BLX-0.5 blend of two pool members, so it lies in the box of
+    # one pair of them in every gene at once: a uniform point rarely does (checked below).
+    opt = make_optimizer("ga", ODD_BOX, seed=0, mutation_rate=0.0, mutation_rate_min=0.0)
     x0 = opt.ask(25)
     opt.tell(x0, sphere(x0))
     x1 = opt.ask(25)
     assert opt.generation == 1
     assert_allclose(x1[0], opt.best[0])  # elite first
-    # Children lie near the 5-parent pool; random newcomers (last 2) need not.
-    pool = x0[np.argsort(-sphere(x0))[:5]]
-    scaled = (x1 - ODD_BOX[:, 0]) / np.ptp(ODD_BOX, axis=1)
-    pool_scaled = (pool - ODD_BOX[:, 0]) / np.ptp(ODD_BOX, axis=1)
-    lo, hi = pool_scaled.min(axis=0), pool_scaled.max(axis=0)
-    span = hi - lo
-    inside = np.all((scaled >= lo - span - 0.5) & (scaled <= hi + span + 0.5), axis=1)
-    assert inside[1:23].all()
+    to_unit = lambda x: (x - ODD_BOX[:, 0]) / np.ptp(ODD_BOX, axis=1)  # noqa: E731
+    pool = to_unit(x0[np.argsort(-sphere(x0), kind="stable")[:5]])
+    children = to_unit(x1[1:23])
+    assert _in_some_blx_box(children, pool, alpha=0.5).all()
+    uniform = np.random.default_rng(1).random((400, 3))
+    assert _in_some_blx_box(uniform, pool, alpha=0.5).mean() < 0.5
 
 
 def test_ga_operators():

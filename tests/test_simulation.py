@@ -66,3 +66,107 @@ def test_link_budget_shrinks_chunks_without_changing_the_result(monkeypatch):
     assert set(calls[1:]) == {1} and len(calls) == 1 + small.samples
     assert small.rate_epr_per_s == whole.rate_epr_per_s
     assert small.handovers == whole.handovers
+
+
+def _plain_day(sc, stations):
+    """The day metrics of ``global-greedy`` by a plain loop, independent of the simulator.
+
+    Own propagation (a rotated circle in the inertial frame, turned by the Earth's rotation),
+    elevation and range, the SPEC.md s.3 transmissivity, links sorted by rate per sample (ties
+    by satellite, then stations); rates and fidelities from :class:`qsatnet.source.SourceModel`.
+    """
+    from qsatnet import source
+
+    r_e, mu, w_e = 6371.0, 398600.4418, 7.2921159e-5  # km, km^3/s^2, rad/s (SPEC.md s.1)
+    a = r_e + sc.altitude_km
+    n_motion = np.sqrt(mu / a**3)
+    lat, lon = np.radians(stations.lat_deg), np.radians(stations.lon_deg)
+    rs = r_e + stations.altitude_m / 1e3
+    sta = rs[:, None] * np.stack(
+        [np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], axis=1
+    )
+    up = sta / np.linalg.norm(sta, axis=1, keepdims=True)
+    p_dark = source.dark_click_probability(
+        sc.sky_radiance_uw_per_cm2_sr_nm * 1e-6 / 1e-4 / 1e-9, sc.fov_sr, sc.rx_radius_m,
+        sc.filter_bandwidth_nm * 1e-9, sc.detection_window_ns * 1e-9, sc.wavelength_nm * 1e-9,
+    )
+    model = source.SourceModel.from_parameters(
+        sc.mean_photon_number, sc.amplitude_normalization, p_dark, sc.repetition_rate_hz
+    )
+    lam = sc.wavelength_nm * 1e-9
+    a_tx, a_rx = np.pi * sc.tx_radius_m**2, np.pi * sc.rx_radius_m**2
+
+    def eta_of(elev, d_km):
+        diff = min(1.0, sc.tx_efficiency * sc.rx_efficiency * a_tx * a_rx / (lam * d_km * 1e3) ** 2)
+        path = np.sqrt((r_e + sc.atmosphere_thickness_km) ** 2 - (r_e * np.cos(elev)) ** 2)
+        return diff * np.exp(-sc.extinction_per_km * (path - r_e * np.sin(elev)))
+
+    elements = [
+        (np.radians(p.inclination_deg), np.radians(p.raan_deg), 2 * np.pi * j / p.count)
+        for p in sc.orbits for j in range(p.count)
+    ]
+    n_t = sc.n_samples
+    served = []  # (t, sat, a, b, rate, fidelity)
+    for k in range(n_t):
+        t = k * sc.step_s
+        g = w_e * t
+        earth = np.array([[np.cos(g), np.sin(g), 0], [-np.sin(g), np.cos(g), 0], [0, 0, 1]])
+        links = []
+        for s, (inc, raan, u0) in enumerate(elements):
+            u = u0 + n_motion * t
+            rz = np.array([[np.cos(raan), -np.sin(raan), 0], [np.sin(raan), np.cos(raan), 0],
+                           [0, 0, 1]])
+            rx = np.array([[1, 0, 0], [0, np.cos(inc), -np.sin(inc)], [0, np.sin(inc), np.cos(inc)]])
+            pos = earth @ rz @ rx @ np.array([a * np.cos(u), a * np.sin(u), 0.0])
+            seen = {}
+            for i in range(len(stations)):
+                los = pos - sta[i]
+                d = np.linalg.norm(los)
+                elev = np.arcsin(los @ up[i] / d)
+                if elev >= np.radians(sc.min_elevation_deg):
+                    seen[i] = eta_of(elev, d)
+            for i in seen:
+                for j in seen:
+                    if i < j:
+                        rate, fid = model.rate_and_fidelity(seen[i], seen[j])
+                        if rate >= sc.min_rate_epr_per_s:
+                            links.append((float(rate), s, i, j, float(fid)))
+        busy_sat, busy_sta = set(), set()
+        for rate, s, i, j, fid in sorted(links, key=lambda x: (-x[0], x[1], x[2], x[3])):
+            if s not in busy_sat and i not in busy_sta and j not in busy_sta:
+                busy_sat.add(s)
+                busy_sta.update((i, j))
+                served.append((k, s, i, j, rate, fid))
+    total = sum(x[4] for x in served)
+    by_pair = {}
+    for k, s, i, j, _, _ in served:
+        by_pair.setdefault((i, j), {})[k] = s
+    handovers = sum(
+        1 for sats in by_pair.values() for k, s in sats.items() if k - 1 in sats and sats[k - 1] != s
+    )
+    return {
+        "rate": total / n_t,
+        "fidelity": sum(x[4] * x[5] for x in served) / total,
+        "coverage": len({x[0] for x in served}) / n_t,
+        "pairs": len(by_pair),
+        "handovers": handovers,
+    }
+
+
+def test_simulate_equals_an_independent_plain_loop():
+    """60 satellites, 1 hour, the population stations: simulate(..., "global-greedy") against
+    a loop that shares only the source model with it."""
+    from qsatnet.scenario import OrbitPlane
+    from qsatnet.simulation import scenario_stations
+
+    planes = tuple(OrbitPlane(inc, 20, raan) for inc, raan in ((53, 0), (97.6, 60), (30, 200)))
+    sc = Scenario(orbits=planes, duration_s=3600.0, scheduler="global-greedy")
+    stations = scenario_stations(sc)
+    plain = _plain_day(sc, stations)
+    got = simulate(sc, stations, threads=1)
+    assert got.pairs_served > 5 and got.handovers > 0  # enough traffic to mean something
+    rel = 1e-9  # float rounding of two computations of one model
+    np.testing.assert_allclose(got.rate_epr_per_s, plain["rate"], rtol=rel)
+    np.testing.assert_allclose(got.mean_fidelity, plain["fidelity"], rtol=rel)
+    assert got.coverage == plain["coverage"]
+    assert (got.pairs_served, got.handovers) == (plain["pairs"], plain["handovers"])

@@ -288,7 +288,7 @@ def test_ga_generation_layout():
     x1 = opt.ask(25)
     assert opt.generation == 1
     assert_allclose(x1[0], opt.best[0])  # elite first
-    to_unit = lambda x: (x - ODD_BOX[:, 0]) / np.ptp(ODD_BOX, axis=1)  # noqa: E731
+    to_unit = lambda x: (x - ODD_BOX[:, 0]) / np.ptp(ODD_BOX, axis=1)
     pool = to_unit(x0[np.argsort(-sphere(x0), kind="stable")[:5]])
     children = to_unit(x1[1:23])
     assert _in_some_blx_box(children, pool, alpha=0.5).all()

@@ -125,10 +125,10 @@ def _plain_day(sc, stations):
                 elev = np.arcsin(los @ up[i] / d)
                 if elev >= np.radians(sc.min_elevation_deg):
                     seen[i] = eta_of(elev, d)
-            for i in seen:
-                for j in seen:
+            for i, eta_i in seen.items():
+                for j, eta_j in seen.items():
                     if i < j:
-                        rate, fid = model.rate_and_fidelity(seen[i], seen[j])
+                        rate, fid = model.rate_and_fidelity(eta_i, eta_j)
                         if rate >= sc.min_rate_epr_per_s:
                             links.append((float(rate), s, i, j, float(fid)))
         busy_sat, busy_sta = set(), set()

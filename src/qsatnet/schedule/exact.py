@@ -1,4 +1,11 @@
-"""exact: the integer program of one sample, solved by HiGHS."""
+"""exact (SPEC.md section 5): the integer program of every sample, solved by HiGHS.
+
+max sum_l r_l x_l subject to at most one link per satellite and per station, x binary, through
+:func:`scipy.optimize.milp` (HiGHS branch and cut, zero relative gap). A link that shares no
+satellite or station with another is in every optimum and is taken without the solver
+(:func:`_conflict_components` finds them); the rest of a sample is one MILP, whose independent
+components HiGHS's presolve separates.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,11 @@
-"""global-greedy: all links by descending rate, each taken if its resources are free."""
+"""global-greedy (SPEC.md section 5): all links by descending rate, each taken if still free.
+
+A link is accepted when its satellite and both its stations are free; ties in rate go to the
+lower satellite, then the lower stations (the links' own order, kept by a stable sort). A busy
+sample is sorted in slices from the top (:data:`_GG_SLICE` links at a time), dropping the links
+already blocked before the next slice: the accepted set is that of one full sort, since a
+blocked link stays blocked (tested against one full sort in tests/test_schedule.py).
+"""
 
 from __future__ import annotations
 

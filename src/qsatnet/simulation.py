@@ -1,9 +1,10 @@
-"""One simulated day: geometry -> links -> schedule -> the day metric (SPEC.md s.1-6).
+"""One simulated day: candidate links -> schedule -> the day metric (SPEC.md s.1-6).
 
 The day is processed in chunks of samples so that memory stays bounded for large
-constellations: each chunk finds the visible (sample, satellite, station) triples, builds every
-candidate link (satellite, station pair) with its rate, schedules each sample, and keeps only the
-scheduled links. The metrics are computed from the scheduled links at the end.
+constellations: each chunk builds its candidate links (:func:`qsatnet.candidates.candidate_links`:
+visibility, geometry, rates), schedules each sample (:mod:`qsatnet.schedule`), and keeps only the
+scheduled links. Chunks run in threads; the compiled kernels release the GIL. The metrics are
+computed from the scheduled links at the end.
 """
 
 from __future__ import annotations

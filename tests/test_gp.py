@@ -154,3 +154,31 @@ def test_fit_finds_an_irrelevant_dimension_and_is_seeded():
         neg_log_marginal_likelihood(theta, x, y)[0]
         < neg_log_marginal_likelihood(default_theta(2), x, y)[0]
     )
+
+
+def test_blas_is_single_threaded_only_inside_the_gp_scope():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from qsatnet.search.gp import single_blas_thread
+
+    def blas_threads():
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        outside = blas_threads()
+        with single_blas_thread():
+            assert blas_threads() == {1}
+        assert blas_threads() == outside
+
+
+def test_import_qsatnet_leaves_the_blas_environment_alone():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    code = "import os, qsatnet; print(os.environ.get('OPENBLAS_NUM_THREADS'))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "None", out.stderr

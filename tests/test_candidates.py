@@ -118,6 +118,7 @@ def test_candidate_links_validate_once_and_slice_whole_samples():
     links = CandidateLinks(offsets, [0, 1, 1], [0, 0, 1], [1, 2, 2], [5.0, 4.0, 3.0], 2, 3)
     assert links.sat.dtype == np.int32 and links.offsets.dtype == np.int64
     np.testing.assert_array_equal(links.sample_of_link(), [0, 0, 2])
+    np.testing.assert_array_equal(links.sample_of_link(np.array([2, 1, 0])), [2, 0, 0])
     part = links.samples(1, 3)
     np.testing.assert_array_equal(part.offsets, [0, 0, 1])
     np.testing.assert_array_equal(part.rate_epr_per_s, [3.0])

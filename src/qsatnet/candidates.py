@@ -124,9 +124,15 @@ class CandidateLinks:
             self.n_sat, self.n_sta,
         )
 
-    def sample_of_link(self) -> np.ndarray:
-        """``(n_links,)`` int64 sample index of every link."""
-        return np.repeat(np.arange(self.n_samples, dtype=np.int64), np.diff(self.offsets))
+    def sample_of_link(self, index: np.ndarray | None = None) -> np.ndarray:
+        """Sample index of the links ``index`` (``(k,)`` link indices), or of every link.
+
+        Returns:
+            ``(k,)`` or ``(n_links,)`` int64 sample indices.
+        """
+        if index is None:
+            return np.repeat(np.arange(self.n_samples, dtype=np.int64), np.diff(self.offsets))
+        return np.searchsorted(self.offsets, index, side="right") - 1
 
     def samples(self, lo: int, hi: int) -> CandidateLinks:
         """The links of samples ``lo:hi`` (a part of valid links is valid: not checked again)."""

@@ -162,8 +162,8 @@ def simulate(
     # Large constellations over many stations have ~10^5-10^6 links per sample: size the chunks
     # from the busiest of a few probed samples (with a margin of two) so that memory stays bounded.
     probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
-    probe_links = candidate_links(scenario, stations, t_all[probe], const)
-    busiest = int(np.diff(probe_links.offsets).max())
+    probe_offsets = candidate_links(scenario, stations, t_all[probe], const).offsets
+    busiest = int(np.diff(probe_offsets).max())
     per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
 
     model = source_model(scenario)
@@ -180,14 +180,14 @@ def simulate(
             b1 = int(np.searchsorted(offsets, offsets[b0] + _MAX_LINKS_PER_BATCH, side="right")) - 1
             b1 = min(max(b1, b0 + 1), t_chunk.shape[0])
             batch = links.samples(b0, b1)
-            mask = schedule_links(batch, scenario.scheduler)
+            idx = np.flatnonzero(schedule_links(batch, scenario.scheduler))
             out.append(
                 (
-                    batch.sample_of_link()[mask] + (lo + b0),
-                    batch.sat[mask],
-                    batch.sta_a[mask],
-                    batch.sta_b[mask],
-                    batch.rate_epr_per_s[mask],
+                    batch.sample_of_link(idx) + (lo + b0),
+                    batch.sat[idx],
+                    batch.sta_a[idx],
+                    batch.sta_b[idx],
+                    batch.rate_epr_per_s[idx],
                 )
             )
             b0 = b1

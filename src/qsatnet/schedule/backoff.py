@@ -101,7 +101,7 @@ Resources = namedtuple(
 )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def _slot(keys, key, shift):
     """Open-addressing slot of ``key`` (its own, or the empty one where it would go)."""
     mask = keys.shape[0] - 1

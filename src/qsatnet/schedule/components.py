@@ -84,7 +84,7 @@ def new_station_graph(n_pairs_max, n_sta):
     )
 
 
-@njit(cache=True, nogil=True)
+@no_refcount
 def find(parent, v):
     """Root of ``v`` in the union-find forest ``parent``, halving the path on the way."""
     while parent[v] != v:

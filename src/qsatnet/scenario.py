@@ -20,7 +20,9 @@ from typing import Any
 from qsatnet import constants as C
 from qsatnet.errors import QsatnetError, shorten
 
-SCHEDULER_NAMES = ("greedy-backoff", "global-greedy", "exact")
+# The one list of schedulers (qsatnet.schedule implements them) and of amplitude normalisations
+# (qsatnet.source.fock_amplitudes).
+SCHEDULERS = ("greedy-backoff", "global-greedy", "exact")
 NORMALIZATIONS = ("physical", "legacy")
 
 # --- limits on the work of one run (README, Errors) ---
@@ -262,7 +264,7 @@ class Scenario:
             raise QsatnetError(
                 f"min_elevation_deg = {self.min_elevation_deg} must lie in [0, 90)"
             )
-        for name, names in (("scheduler", SCHEDULER_NAMES),
+        for name, names in (("scheduler", SCHEDULERS),
                             ("amplitude_normalization", NORMALIZATIONS)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in names:

@@ -265,5 +265,8 @@ def test_ctrl_c_in_a_local_cluster_run_is_one_line(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.communicate()
     assert proc.returncode == 130
-    assert err.decode() == ("qsatnet: interrupted; everything finished so far is stored, re-run "
-                            "the same command to resume\n")
+    # A cold kernel cache adds its one-line notice before the run starts.
+    lines = [ln for ln in err.decode().splitlines(keepends=True)
+             if not ln.startswith("qsatnet: compiling kernels once")]
+    assert lines == ["qsatnet: interrupted; everything finished so far is stored, re-run "
+                     "the same command to resume\n"]

@@ -23,6 +23,7 @@ LAYERS = [
     ["geometry"],
     ["link"],
     ["source"],
+    ["sky"],
     ["candidates"],
     ["matching"],
     ["schedule"],

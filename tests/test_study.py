@@ -183,7 +183,7 @@ def test_cli_baseline_reference_is_the_studys_reference_run(tmp_path, capsys, mo
 
 
 @pytest.mark.parametrize("kind, words", [
-    ("brute-force", "baseline brute-force is a one-plane sweep (D = 1), not --orbits 3"),
+    ("brute-force", "baseline brute-force sweeps one plane, so --orbits 3 does not apply"),
     ("reference", "baseline reference is the 5-plane reference design (D = 5), not --orbits 3"),
 ])
 def test_cli_baseline_of_its_own_d_refuses_another(tmp_path, capsys, kind, words):

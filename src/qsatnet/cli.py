@@ -117,21 +117,30 @@ def scenario_from_args(args: argparse.Namespace):
     return base.replace(**changes) if changes else base
 
 
-def _kernels_cold() -> bool:
-    """Whether numba's on-disk cache holds no compiled kernel of some qsatnet module.
+# The modules with compiled kernels that a default simulation uses.
+_DEFAULT_PATH_MODULES = (
+    "qsatnet.geometry", "qsatnet.candidates", "qsatnet.schedule.backoff",
+    "qsatnet.schedule.components", "qsatnet.matching.subset_dp", "qsatnet.matching.fractional",
+    "qsatnet.matching.blossom",
+)
 
-    Reads the cache index of every cached kernel of the modules a simulation imports (an index
-    whose source stamp no longer matches reads as empty, as numba itself treats it). Any
-    failure to read counts as warm: the notice is a courtesy, never an error.
+
+def _kernels_cold() -> bool:
+    """Whether numba's on-disk cache holds no compiled kernel of a module of the default path.
+
+    Reads the cache index of every cached kernel of the modules the default simulation
+    (greedy-backoff) compiles most of its time in (an index whose source stamp no longer matches
+    reads as empty, as numba itself treats it). The other schedulers' modules hold one small
+    kernel each and are left out, so a default run makes the cache warm. Any failure to read
+    counts as warm: the notice is a courtesy, never an error.
     """
     try:
+        import importlib
+
         from numba.core.registry import CPUDispatcher
 
-        import qsatnet.simulation  # noqa: F401 - imports every module with kernels it uses
-
-        for name, module in list(sys.modules.items()):
-            if not name.startswith("qsatnet.") or module is None:
-                continue
+        for name in _DEFAULT_PATH_MODULES:
+            module = importlib.import_module(name)
             kernels = [
                 v for v in vars(module).values()
                 if isinstance(v, CPUDispatcher) and getattr(v, "__module__", None) == name
@@ -328,7 +337,7 @@ def _cmd_baseline(args) -> int:
     _compile_notice()
     try:
         with _open_store(args.store) as store:
-            summary = baseline(scenario, args.kind, store, n_planes=args.orbits or 1,
+            summary = baseline(scenario, args.kind, store, n_planes=args.orbits,
                                step_deg=args.step_deg, run=args.run, executor=executor,
                                progress=_progress_bar(args.kind))
     finally:

@@ -3,7 +3,10 @@
 This is where a scenario's configuration units become SI for the link and source models, and
 where the one source model of a scenario is built (:func:`source_model`). A link is a candidate
 when both stations see the satellite above the minimum elevation, its rate reaches
-``min_rate_epr_per_s`` and its fidelity ``min_fidelity`` (SPEC.md sections 2-4).
+``min_rate_epr_per_s`` and its fidelity ``min_fidelity`` (SPEC.md sections 2-4), and the sky
+allows it (SPEC.md s.10): under ``night-only`` both stations are dark (the Sun at or below
+``sun_max_elevation_deg``); under ``radiance`` the link's P_d is the larger of its two stations',
+each from the Sun's elevation there.
 
 The links of many samples are held in CSR form by :class:`CandidateLinks`, the input of every
 scheduler (:mod:`qsatnet.schedule`).
@@ -17,7 +20,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-from qsatnet import link, source
+from qsatnet import link, sky, source
 from qsatnet.errors import QsatnetError
 from qsatnet.geometry import (
     elevation_and_range,
@@ -169,13 +172,39 @@ def source_model(scenario: Scenario) -> source.SourceModel:
     )
 
 
-@lru_cache(maxsize=64)
-def _source_model_of(
-    sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm, mu, normalization,
-    repetition_rate_hz,
-) -> source.SourceModel:
-    # Every station shares one sky radiance, so the pair's larger P_d is that common value.
-    p_dark = source.dark_click_probability(
+@dataclass(frozen=True)
+class RadianceModel:
+    """The ``radiance`` sky's source model: P_d at night and by day, and the pair polynomials in
+    P_d (:func:`qsatnet.source.dark_polynomials`)."""
+
+    p_dark_night: float
+    p_dark_day: float
+    succ3: np.ndarray
+    phi3: np.ndarray
+
+
+def radiance_model(scenario: Scenario) -> RadianceModel:
+    """The scenario's :class:`RadianceModel` (cached like :func:`source_model`)."""
+    night = source_model(scenario)
+    p_day = _p_dark_of(
+        scenario.day_sky_radiance_uw_per_cm2_sr_nm, scenario.fov_sr, scenario.rx_radius_m,
+        scenario.filter_bandwidth_nm, scenario.detection_window_ns, scenario.wavelength_nm,
+    )
+    succ3, phi3 = _dark_polynomials_of(scenario.mean_photon_number, scenario.amplitude_normalization)
+    return RadianceModel(night.p_dark, p_day, succ3, phi3)
+
+
+@lru_cache(maxsize=16)
+def _dark_polynomials_of(mu: float, normalization: str) -> tuple[np.ndarray, np.ndarray]:
+    succ3, phi3 = source.dark_polynomials(source.fock_amplitudes(mu, normalization))
+    succ3.flags.writeable = False
+    phi3.flags.writeable = False
+    return succ3, phi3
+
+
+def _p_dark_of(sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm) -> float:
+    """P_d of a sky radiance in uW cm^-2 sr^-1 nm^-1 (SPEC.md s.4)."""
+    return source.dark_click_probability(
         sky_radiance * 1e-6 / 1e-4 / 1e-9,  # uW cm^-2 sr^-1 nm^-1 -> W m^-2 sr^-1 m^-1
         fov_sr,
         rx_radius_m,
@@ -183,6 +212,15 @@ def _source_model_of(
         window_ns * _NS,
         wavelength_nm * _NM,
     )
+
+
+@lru_cache(maxsize=64)
+def _source_model_of(
+    sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm, mu, normalization,
+    repetition_rate_hz,
+) -> source.SourceModel:
+    # The night sky: every station shares it, so the pair's larger P_d is that common value.
+    p_dark = _p_dark_of(sky_radiance, fov_sr, rx_radius_m, filter_nm, window_ns, wavelength_nm)
     return source.SourceModel.from_parameters(mu, normalization, p_dark, repetition_rate_hz)
 
 
@@ -198,13 +236,37 @@ def _group_starts(t_idx, s_idx):
 
 
 @numba.njit(cache=True, nogil=True)
-def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
-    # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
-    n_groups = starts.shape[0] - 1
+def _collapse(coeffs, x, row):
+    """row[k] = sum_i coeffs[i, k] x^i (Horner over i): a station's powers of eta folded once."""
+    for c in range(coeffs.shape[1]):
+        acc = 0.0
+        for d in range(coeffs.shape[0] - 1, -1, -1):
+            acc = acc * x + coeffs[d, c]
+        row[c] = acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _horner(row, y):
+    """sum_k row[k] y^k."""
+    acc = 0.0
+    for c in range(row.shape[0] - 1, -1, -1):
+        acc = acc * y + row[c]
+    return acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _pair_count(starts):
     total = 0
-    for q in range(n_groups):
+    for q in range(starts.shape[0] - 1):
         m = starts[q + 1] - starts[q]
         total += m * (m - 1) // 2
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
+    # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
+    total = _pair_count(starts)
     lt = np.empty(total, np.int32)
     ls = np.empty(total, np.int32)
     la = np.empty(total, np.int32)
@@ -213,31 +275,18 @@ def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, 
     k = 0
     row_s = np.empty(succ.shape[1])
     row_f = np.empty(phi.shape[1])
-    for q in range(n_groups):
+    for q in range(starts.shape[0] - 1):
         lo, hi = starts[q], starts[q + 1]
         for i in range(lo, hi):
-            # Collapse the eta_a powers once per station: row[k] = sum_i c[i, k] eta_a^i.
-            for c in range(succ.shape[1]):
-                acc_s = 0.0
-                acc_f = 0.0
-                for d in range(succ.shape[0] - 1, -1, -1):
-                    acc_s = acc_s * eta[i] + succ[d, c]
-                    acc_f = acc_f * eta[i] + phi[d, c]
-                row_s[c] = acc_s
-                row_f[c] = acc_f
+            _collapse(succ, eta[i], row_s)
+            _collapse(phi, eta[i], row_f)
             for j in range(i + 1, hi):
-                p = 0.0
-                for c in range(row_s.shape[0] - 1, -1, -1):
-                    p = p * eta[j] + row_s[c]
+                p = _horner(row_s, eta[j])
                 r = rep_hz * p
                 if r < min_rate:
                     continue
-                if min_fid > 0.0:
-                    f = 0.0
-                    for c in range(row_f.shape[0] - 1, -1, -1):
-                        f = f * eta[j] + row_f[c]
-                    if f < min_fid * p:
-                        continue
+                if min_fid > 0.0 and _horner(row_f, eta[j]) < min_fid * p:
+                    continue
                 lt[k] = t_idx[i]
                 ls[k] = s_idx[i]
                 la[k] = g_idx[i]
@@ -247,21 +296,141 @@ def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, 
     return lt[:k], ls[:k], la[:k], lb[:k], lr[:k]
 
 
+@numba.njit(cache=True, nogil=True)
+def _build_links_radiance(starts, triples, eta, p_dark, night, dark3, p_night, limits):
+    """:func:`_build_links` with a P_d per visible station: a link takes the larger of its two.
+
+    ``triples`` is ``(t_idx, s_idx, g_idx)``, ``night`` the ``(succ, phi)`` of P_d = ``p_night``
+    (used as is where the link's P_d is the night value, so a night link's rate is the one
+    :func:`_build_links` gives, bit for bit), ``dark3`` the ``(succ3, phi3)`` of
+    :func:`qsatnet.source.dark_polynomials`, ``limits`` ``(rep_hz, min_rate, min_fid)``.
+    """
+    t_idx, s_idx, g_idx = triples
+    succ, phi = night
+    succ3, phi3 = dark3
+    rep_hz, min_rate, min_fid = limits
+    total = _pair_count(starts)
+    lt = np.empty(total, np.int32)
+    ls = np.empty(total, np.int32)
+    la = np.empty(total, np.int32)
+    lb = np.empty(total, np.int32)
+    lr = np.empty(total, np.float64)
+    k = 0
+    row_s = np.empty(succ.shape[1])
+    row_f = np.empty(phi.shape[1])
+    rows3_s = np.empty((3, succ.shape[1]))
+    rows3_f = np.empty((3, phi.shape[1]))
+    for q in range(starts.shape[0] - 1):
+        lo, hi = starts[q], starts[q + 1]
+        for i in range(lo, hi):
+            _collapse(succ, eta[i], row_s)
+            _collapse(phi, eta[i], row_f)
+            for d in range(3):
+                _collapse(succ3[d], eta[i], rows3_s[d])
+                _collapse(phi3[d], eta[i], rows3_f[d])
+            for j in range(i + 1, hi):
+                p = max(p_dark[i], p_dark[j])
+                if p == p_night:
+                    succ_p = _horner(row_s, eta[j])
+                    overlap = _horner(row_f, eta[j]) if min_fid > 0.0 else 0.0
+                else:
+                    w = (1.0 - p) * (1.0 - p)
+                    succ_p = w * (_horner(rows3_s[0], eta[j]) + p * (
+                        _horner(rows3_s[1], eta[j]) + p * _horner(rows3_s[2], eta[j])))
+                    overlap = w * (_horner(rows3_f[0], eta[j]) + p * (
+                        _horner(rows3_f[1], eta[j]) + p * _horner(rows3_f[2], eta[j])))
+                r = rep_hz * succ_p
+                if r < min_rate:
+                    continue
+                if min_fid > 0.0 and overlap < min_fid * succ_p:
+                    continue
+                lt[k] = t_idx[i]
+                ls[k] = s_idx[i]
+                la[k] = g_idx[i]
+                lb[k] = g_idx[j]
+                lr[k] = r
+                k += 1
+    return lt[:k], ls[:k], la[:k], lb[:k], lr[:k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _best_pairs(starts, p_km, dark):
+    """Per (sample, satellite) group, the two visible stations of highest elevation, of all and
+    of the dark ones: ``(n_groups, 4)`` triple indices (best, second; dark best, dark second),
+    -1 where a group has fewer such stations.
+
+    The projection p = r_sat . u_g orders a satellite's stations by elevation (geometry.py), and
+    a link's rate grows with both transmissivities, which grow with elevation: so these pairs
+    are each group's best link, and its best link between dark stations.
+    """
+    n_groups = starts.shape[0] - 1
+    out = np.full((n_groups, 4), -1, np.int64)
+    for q in range(n_groups):
+        for i in range(starts[q], starts[q + 1]):
+            for col in (0, 2):
+                if col == 2 and not dark[i]:
+                    continue
+                a, b = out[q, col], out[q, col + 1]
+                if a < 0 or p_km[i] > p_km[a]:
+                    out[q, col + 1] = a
+                    out[q, col] = i
+                elif b < 0 or p_km[i] > p_km[b]:
+                    out[q, col + 1] = i
+    return out
+
+
+def day_constellation(scenario: Scenario, epoch: str | None = None) -> Constellation:
+    """The scenario's satellites in the Earth-fixed frame of ``epoch`` (default its own).
+
+    The Greenwich angle at t = 0 is GMST(epoch) (SPEC.md s.10; 0 for ``"none"``).
+    """
+    g0 = sky.greenwich_angle_of(scenario.epoch if epoch is None else epoch)
+    return Constellation.from_planes(scenario.orbits, scenario.altitude_km, g0)
+
+
+@dataclass(frozen=True)
+class SkyFigures:
+    """What the Sun did to the candidate links of some samples (SPEC.md s.10).
+
+    Attributes:
+        blocked_rate_sum_epr_per_s: summed over the samples, the rate the global greedy
+            schedule carries on every satellite's best link (its two visible stations of highest
+            elevation), less what it carries on every satellite's best link between dark
+            stations (night background, never below 0): an estimate of what daylight takes
+            from the network. Divide by the samples for a rate.
+    """
+
+    blocked_rate_sum_epr_per_s: float
+
+
 def candidate_links(
-    scenario: Scenario, stations: Stations, t_s: np.ndarray, constellation=None
+    scenario: Scenario, stations: Stations, t_s: np.ndarray, constellation=None,
+    sun_unit: np.ndarray | None = None,
 ) -> CandidateLinks:
     """Every candidate link at the given sample times.
 
     Args:
-        scenario: the scenario (orbits, link budget, source, thresholds).
+        scenario: the scenario (orbits, link budget, source, thresholds, sky).
         stations: the station set.
         t_s: ``(n_samples,)`` sample times, s.
-        constellation: the scenario's :class:`Constellation`, if already built.
+        constellation: the scenario's :class:`Constellation` (:func:`day_constellation`), if
+            already built.
+        sun_unit: ``(n_samples, 3)`` the Sun's inertial directions at ``t_s``
+            (:func:`qsatnet.sky.sun_direction`), if already computed.
 
     Returns:
         The :class:`CandidateLinks` of the samples ``t_s``, sample ``k`` being ``t_s[k]``.
     """
-    const = constellation or Constellation.from_planes(scenario.orbits, scenario.altitude_km)
+    return links_and_sky(scenario, stations, t_s, constellation, sun_unit)[0]
+
+
+def links_and_sky(
+    scenario: Scenario, stations: Stations, t_s: np.ndarray, constellation=None,
+    sun_unit: np.ndarray | None = None,
+) -> tuple[CandidateLinks, SkyFigures | None]:
+    """:func:`candidate_links` and the :class:`SkyFigures` of the samples (None without a Sun,
+    at the epoch ``"none"``)."""
+    const = constellation or day_constellation(scenario)
     model = source_model(scenario)
     unit, radius = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)
     p_min = projection_threshold_km(
@@ -269,13 +438,66 @@ def candidate_links(
     )
     sat = const.positions_ecef_km(t_s, scenario.j2)
     t_idx, s_idx, g_idx, p = visible_triples(sat, unit, p_min)
+    figures = p_dark = None
+    if scenario.epoch != "none":
+        if sun_unit is None:
+            sun_unit = sky.sun_direction(sky.parse_epoch(scenario.epoch), t_s)
+        sun_ecef = sky.sun_earth_fixed(sun_unit, t_s, const.greenwich0_rad)
+        sine = np.einsum("ij,ij->i", sun_ecef[t_idx], unit[g_idx])
+        dark = sine <= np.sin(np.radians(scenario.sun_max_elevation_deg))
+        figures = SkyFigures(_blocked_rate(scenario, const, model, (t_idx, s_idx, g_idx), p,
+                                           dark, radius[g_idx]))
+        if scenario.sky == "night-only":
+            t_idx, s_idx, g_idx, p = t_idx[dark], s_idx[dark], g_idx[dark], p[dark]
+        elif scenario.sky == "radiance":
+            rad = radiance_model(scenario)
+            p_dark = sky.dark_click_probabilities(
+                np.arcsin(np.clip(sine, -1.0, 1.0)), rad.p_dark_night, rad.p_dark_day
+            )
     elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g_idx])
     eta = link.transmissivity(elev, slant, scenario)
     starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
-    lt, ls, la, lb, lr = _build_links(
-        starts, t_idx, s_idx, g_idx, eta, model.succ, model.phi,
-        model.repetition_rate_hz, scenario.min_rate_epr_per_s, scenario.min_fidelity,
-    )
+    limits = (model.repetition_rate_hz, scenario.min_rate_epr_per_s, scenario.min_fidelity)
+    if p_dark is None:
+        lt, ls, la, lb, lr = _build_links(
+            starts, t_idx, s_idx, g_idx, eta, model.succ, model.phi, *limits
+        )
+    else:
+        lt, ls, la, lb, lr = _build_links_radiance(
+            starts, (t_idx, s_idx, g_idx), eta, p_dark, (model.succ, model.phi),
+            (rad.succ3, rad.phi3), rad.p_dark_night, limits,
+        )
     # links come sorted by (t, sat, a, b)
     offsets = np.searchsorted(lt, np.arange(t_s.shape[0] + 1)).astype(np.int64)
-    return CandidateLinks(offsets, ls, la, lb, lr, const.n_satellites, len(stations))
+    links = CandidateLinks(offsets, ls, la, lb, lr, const.n_satellites, len(stations))
+    return links, figures
+
+
+def _blocked_rate(scenario, const, model, triples, p_km, dark, station_radius) -> float:
+    """:attr:`SkyFigures.blocked_rate_sum_epr_per_s` of the visible triples (night P_d)."""
+    from qsatnet.schedule import schedule_links  # the schedulers sit above this module
+
+    t_idx, s_idx, g_idx = triples
+    if not t_idx.size:
+        return 0.0
+    starts = _group_starts(t_idx, s_idx)
+    best = _best_pairs(starts, p_km, dark)
+    n_t = int(t_idx.max()) + 1
+    carried = []
+    for col in (0, 2):
+        ok = np.flatnonzero(best[:, col + 1] >= 0)
+        i, j = best[ok, col], best[ok, col + 1]
+        etas = []
+        for k in (i, j):
+            elev, slant = elevation_and_range(p_km[k], const.semi_major_axis_km, station_radius[k])
+            etas.append(link.transmissivity(elev, slant, scenario))
+        r, f = model.rate_and_fidelity(etas[0], etas[1])
+        good = (r >= scenario.min_rate_epr_per_s) & (f >= scenario.min_fidelity)
+        i, j, r = i[good], j[good], r[good]
+        t = t_idx[i]
+        offsets = np.searchsorted(t, np.arange(n_t + 1)).astype(np.int64)
+        a, b = np.minimum(g_idx[i], g_idx[j]), np.maximum(g_idx[i], g_idx[j])
+        links = CandidateLinks(offsets, s_idx[i], a, b, r, const.n_satellites,
+                               int(g_idx.max()) + 1)
+        carried.append(float(r[schedule_links(links, "global-greedy")].sum()))
+    return max(carried[0] - carried[1], 0.0)

@@ -89,6 +89,51 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
         "--scheduler", metavar="NAME",
         help="greedy-backoff (default), global-greedy or exact",
     )
+    _add_sky_flags(g)
+
+
+def _add_sky_flags(g) -> None:
+    """The flags of SPEC.md s.10 (simulate, optimize, baseline and study)."""
+    g.add_argument("--epoch", metavar="ISO8601",
+                   help="UTC time of t = 0 (2025-03-20T09:01Z), or none (with --sky night-all-day)")
+    g.add_argument("--sky", metavar="MODEL",
+                   help="night-only (default), night-all-day or radiance")
+    g.add_argument("--sun-max-elevation-deg", type=_real, metavar="DEG",
+                   help="night-only: a station is dark with the Sun at or below this (0)")
+    g.add_argument("--seasons", action="store_true",
+                   help="average four days: the 2025 equinoxes and solstices")
+    g.add_argument("--epochs", metavar="A,B,...", help="average the days of these UTC epochs")
+    g.add_argument("--j2", action="store_true", default=None,
+                   help="J2 drift of the planes (within a day and between epochs)")
+
+
+def sky_changes(args: argparse.Namespace) -> dict:
+    """The scenario fields the sky flags set (:func:`_add_sky_flags`).
+
+    Raises:
+        QsatnetError: flags that contradict each other.
+    """
+    given = [f for f, v in (("--epoch", args.epoch), ("--seasons", args.seasons or None),
+                            ("--epochs", args.epochs)) if v is not None]
+    if len(given) > 1:
+        raise QsatnetError(
+            f"{' and '.join(given)} both choose the days; give one of --epoch, --seasons, --epochs"
+        )
+    changes: dict = {}
+    if args.epoch is not None:
+        changes.update(epoch=args.epoch, epochs=())
+    if args.seasons:
+        changes["epochs"] = "seasons"
+    if args.epochs is not None:
+        changes["epochs"] = args.epochs
+    for flag, name in (("sky", "sky"), ("sun_max_elevation_deg", "sun_max_elevation_deg"),
+                       ("j2", "j2")):
+        value = getattr(args, flag)
+        if value is not None:
+            changes[name] = value
+    if changes.get("epoch", "").strip().lower() == "none" and "sky" not in changes:
+        changes["sky"] = "night-all-day"  # the only sky without a date
+    return changes
 
 
 def scenario_from_args(args: argparse.Namespace):
@@ -114,6 +159,7 @@ def scenario_from_args(args: argparse.Namespace):
             changes[name] = value
     if args.duration_h is not None:
         changes["duration_s"] = args.duration_h * 3600.0
+    changes.update(sky_changes(args))
     return base.replace(**changes) if changes else base
 
 
@@ -190,21 +236,41 @@ def _cmd_simulate(args) -> int:
     _compile_notice()
     result = simulate(scenario, progress=_sample_bar())
     if args.json:
-        print(json.dumps(result.summary()))
+        print(json.dumps({**result.summary(), "station_dark_share": result.dark_shares()}))
     else:
         s = result.summary()
         fid = "n/a" if s["mean_fidelity"] is None else f"{s['mean_fidelity']:.5f}"
         print(
             f"{s['satellites']} satellites, {s['stations']} stations, {s['samples']} samples, "
             f"scheduler {s['scheduler']}\n"
+            f"  sky           {_sky_line(result)}\n"
             f"  rate          {s['rate_epr_per_s']:.1f} EPR pairs/s ({_average_of(scenario)})\n"
-            f"  mean fidelity {fid}\n"
+            + "".join(f"    {e}  {r:.1f}\n" for e, r in zip(s["epochs"], s["rates_by_epoch"])
+                      if len(s["epochs"]) > 1)
+            + _daylight_lines(s)
+            + f"  mean fidelity {fid}\n"
             f"  coverage      {100 * s['coverage']:.1f}% of samples\n"
             f"  pairs served  {s['pairs_served']}\n"
             f"  handovers     {s['handovers']}\n"
             f"  wall time     {s['wall_s']:.3f} s"
         )
+        if scenario.sky == "radiance" and scenario.min_fidelity == 0.0:
+            print("  note: the radiance sky counts daylight noise coincidences (F ~ 0.25-0.5) as "
+                  "pairs; set min_fidelity to keep them out", file=sys.stderr)
     return 0
+
+
+def _sky_line(result) -> str:
+    epochs = result.epochs
+    when = f"epoch {epochs[0]}" if len(epochs) == 1 else f"mean of {len(epochs)} epochs"
+    return f"{result.sky}, {when}"
+
+
+def _daylight_lines(s: dict) -> str:
+    if s["mean_dark_share"] is None:
+        return ""
+    return (f"  dark share    {100 * s['mean_dark_share']:.1f}% of station-samples\n"
+            f"  daylight cost {s['rate_lost_to_daylight_epr_per_s']:.1f} EPR pairs/s (estimate)\n")
 
 
 def _average_of(scenario) -> str:
@@ -367,11 +433,20 @@ def _print_summary(summary, as_json: bool) -> None:
         f"run {summary.run}: {summary.method}, D = {summary.orbits}\n"
         f"  best rate     {rate} EPR pairs/s\n"
         f"  inclinations  [{incs}] deg, counts {summary.best_counts}\n"
+        f"  sky           {summary.sky}, epoch {summary.epoch}"
+        f"{_epochs_text(summary.rates_by_epoch)}\n"
         f"  iterations    {summary.iterations} ({summary.infeasible} infeasible), "
         f"simulator calls {summary.simulator_calls}, best first at iteration "
         f"{summary.first_iteration_of_best}\n"
         f"  wall time     {summary.wall_s:.1f} s"
     )
+
+
+def _epochs_text(rates: list[float] | None) -> str:
+    """The best design's rate per epoch, where it averages several."""
+    if not rates or len(rates) < 2:
+        return ""
+    return " (rates by epoch " + ", ".join(f"{r:.4g}" for r in rates) + ")"
 
 
 def _cmd_runs(args) -> int:
@@ -474,6 +549,12 @@ def _cmd_study(args) -> int:
     for value in changes["orbits"] or ():
         if not 1 <= value <= 1000:
             raise QsatnetError(f"--orbits value {value} is outside [1, 1000]; give e.g. 1,2,3,5")
+    overrides = sky_changes(args)
+    if overrides:
+        from qsatnet.scenario import Scenario
+
+        Scenario().replace(**overrides)  # refuse a bad value before anything starts
+        changes["scenario_overrides"] = overrides
     executor = _executor(args)
     changes["batch_size"] = _batch_size(args, executor)
     if args.quick:
@@ -554,6 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_WORKERS, metavar="N", help=_WORKERS_HELP)
     p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address, or local:N")
     p.add_argument("--quick", action="store_true", help="small preset: budget 60, one seed")
+    _add_sky_flags(p.add_argument_group("sky"))
     p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser("report", help="draw the figures, maps and tables of a study folder")

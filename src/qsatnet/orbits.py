@@ -2,12 +2,14 @@
 
 Each plane k holds n_k satellites evenly phased in argument of latitude, u = 2 pi j / n_k at
 t = 0 (SPEC.md s.1). Positions follow the two-body circular orbit; an option adds J2 nodal
-precession of the RAAN. Earth-fixed coordinates rotate the inertial frame by the Greenwich angle
-w_E t (zero at t = 0) about z.
+precession of the RAAN. Earth-fixed coordinates rotate the inertial frame (mean equator and
+equinox of the epoch, in which RAAN is measured) about z by the Greenwich angle
+theta(t) = GMST(epoch) + w_E t (SPEC.md s.10; GMST(epoch) = 0 for the epoch "none").
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +27,7 @@ class Constellation:
         u0_rad: ``(n_sat,)`` argument of latitude at t = 0.
         plane: ``(n_sat,)`` index of the plane each satellite belongs to.
         semi_major_axis_km: orbit radius R_E + h.
+        greenwich0_rad: the Greenwich angle at t = 0, GMST(epoch), rad.
     """
 
     inclination_rad: np.ndarray
@@ -32,9 +35,10 @@ class Constellation:
     u0_rad: np.ndarray
     plane: np.ndarray
     semi_major_axis_km: float
+    greenwich0_rad: float = 0.0
 
     @classmethod
-    def from_planes(cls, planes, altitude_km: float) -> Constellation:
+    def from_planes(cls, planes, altitude_km: float, greenwich0_rad: float = 0.0) -> Constellation:
         """Build the constellation of :class:`qsatnet.scenario.OrbitPlane` values."""
         inc, raan, u0, plane = [], [], [], []
         for k, p in enumerate(planes):
@@ -49,6 +53,13 @@ class Constellation:
             np.concatenate(u0),
             np.concatenate(plane).astype(np.int32),
             C.EARTH_RADIUS_KM + altitude_km,
+            float(greenwich0_rad),
+        )
+
+    def drifted(self, d_raan_rad: np.ndarray, d_u_rad: np.ndarray) -> Constellation:
+        """The same satellites with their RAAN and argument of latitude at t = 0 moved, rad."""
+        return dataclasses.replace(
+            self, raan_rad=self.raan_rad + d_raan_rad, u0_rad=self.u0_rad + d_u_rad
         )
 
     @property
@@ -89,7 +100,7 @@ class Constellation:
     def positions_ecef_km(self, t_s: np.ndarray, j2: bool = False) -> np.ndarray:
         """Earth-fixed positions of every satellite at every time, ``(n_time, n_sat, 3)`` km."""
         t = np.asarray(t_s, dtype=float)[:, None]
-        return _to_ecef(self._eci(t, slice(None), j2), t)
+        return _to_ecef(self._eci(t, slice(None), j2), t, self.greenwich0_rad)
 
     def positions_ecef_at_km(self, t_s: np.ndarray, sat: np.ndarray, j2: bool = False) -> np.ndarray:
         """Earth-fixed positions of satellite ``sat[k]`` at ``t_s[k]``.
@@ -101,7 +112,7 @@ class Constellation:
             ``(n, 3)`` positions, km.
         """
         t = np.asarray(t_s, dtype=float)
-        return _to_ecef(self._eci(t, np.asarray(sat), j2), t)
+        return _to_ecef(self._eci(t, np.asarray(sat), j2), t, self.greenwich0_rad)
 
     def _eci(self, t: np.ndarray, sel, j2: bool) -> np.ndarray:
         # r = a [cos u cos O - sin u cos i sin O, cos u sin O + sin u cos i cos O, sin u sin i]
@@ -121,9 +132,12 @@ class Constellation:
         return out
 
 
-def _to_ecef(r_eci: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Rotate inertial positions ``(..., 3)`` by the Greenwich angle w_E t about z (in place)."""
+def _to_ecef(r_eci: np.ndarray, t: np.ndarray, greenwich0_rad: float = 0.0) -> np.ndarray:
+    """Rotate inertial positions ``(..., 3)`` by the Greenwich angle GMST0 + w_E t about z (in
+    place)."""
     theta = C.EARTH_ROTATION_RAD_PER_S * t
+    if greenwich0_rad:
+        theta = theta + greenwich0_rad
     c, s = np.cos(theta), np.sin(theta)
     x, y = r_eci[..., 0].copy(), r_eci[..., 1].copy()
     r_eci[..., 0] = c * x + s * y

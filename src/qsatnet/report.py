@@ -55,7 +55,7 @@ from qsatnet.orbits import Constellation
 from qsatnet.runs.history import Iteration, load_iterations
 from qsatnet.runs.history import reduce_run as reduce_iterations
 from qsatnet.runs.store import RunStore, canonical_json
-from qsatnet.scenario import OrbitPlane, Scenario
+from qsatnet.scenario import OrbitPlane, Scenario, stored_fields
 from qsatnet.search.baselines import BASELINES, NAIVE_BASELINES, REFERENCE, reference_trials
 from qsatnet.search.optimizers import METHODS
 from qsatnet.stations import land_geometry
@@ -177,7 +177,7 @@ def reduce_run(
     """
     red = reduce_iterations(iterations)
     best = red.best
-    stored = dict(info.config.get("scenario", {}))
+    stored = stored_fields(info.config.get("scenario", {}))
     stored.pop("orbits", None)
     scenario = {**_default_scenario(), **stored}
     n_sat = info.config.get("n_total")

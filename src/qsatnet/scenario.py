@@ -18,12 +18,26 @@ from pathlib import Path
 from typing import Any
 
 from qsatnet import constants as C
+from qsatnet import sky as _sky
 from qsatnet.errors import QsatnetError, shorten
 
 # The one list of schedulers (qsatnet.schedule implements them) and of amplitude normalisations
 # (qsatnet.source.fock_amplitudes).
 SCHEDULERS = ("greedy-backoff", "global-greedy", "exact")
 NORMALIZATIONS = ("physical", "legacy")
+# The one list of sky models (SPEC.md s.10; qsatnet.sky).
+SKY_MODELS = _sky.SKY_MODELS
+# Days of one scenario (its epochs): each is simulated in full.
+MAX_EPOCHS = 366
+# The values of the sky fields that reproduce the model before they existed (no date, a night
+# sky all day): a scenario stored without them means these.
+BEFORE_SKY = {
+    "epoch": "none",
+    "sky": "night-all-day",
+    "sun_max_elevation_deg": 0.0,
+    "epochs": [],
+    "day_sky_radiance_uw_per_cm2_sr_nm": 10.0,
+}
 
 # --- limits on the work of one run (README, Errors) ---
 # Samples of one simulated run: ~694 days at the default 30 s step. The scheduled links of a
@@ -59,6 +73,8 @@ FIELD_RANGES: dict[str, tuple[float, float, bool]] = {
     "mean_photon_number": (0.0, 100.0, False),
     "repetition_rate_hz": (0.0, 1e12, False),
     "sky_radiance_uw_per_cm2_sr_nm": (0.0, 1e6, True),
+    "day_sky_radiance_uw_per_cm2_sr_nm": (0.0, 1e6, False),
+    "sun_max_elevation_deg": (-90.0, 90.0, True),
     "fov_sr": (0.0, 4.0 * math.pi, False),  # at most the whole sphere
     "filter_bandwidth_nm": (0.0, 1e4, False),
     "detection_window_ns": (0.0, 1e9, False),  # up to one second
@@ -198,7 +214,16 @@ class Scenario:
         stations: ``population``, ``random-land`` or a CSV path; ``station_seed`` and
             ``station_count`` select the random-land draw and the size of built-in sets.
         scheduler: ``greedy-backoff``, ``global-greedy`` or ``exact``.
-        j2: add J2 nodal precession of the RAAN (off by default, as in the reference).
+        j2: add J2 nodal precession of the RAAN (off by default, as in the reference); across
+            ``epochs``, also the J2 drift of RAAN and argument of latitude since the first.
+        epoch: UTC instant of t = 0 (ISO 8601, canonicalised to ``YYYY-MM-DDTHH:MM[:SS]Z``), or
+            ``"none"`` (Greenwich angle 0 at t = 0, no Sun; with ``night-all-day`` only).
+        sky: ``night-only`` (a link only while the Sun is at or below ``sun_max_elevation_deg``
+            at both stations), ``night-all-day`` (the night background at every sample) or
+            ``radiance`` (background from the Sun's elevation, SPEC.md s.10).
+        epochs: days whose metrics are averaged (``"seasons"`` for the 2025 equinoxes and
+            solstices); when given, ``epoch`` is the first of them.
+        day_sky_radiance_uw_per_cm2_sr_nm: ``radiance``: the sky radiance with the Sun up.
         The remaining fields are the link, source and detection parameters of SPEC.md s.3-4.
 
     Raises:
@@ -217,6 +242,10 @@ class Scenario:
     station_count: int = 100
     scheduler: str = "greedy-backoff"
     j2: bool = False
+    epoch: str = _sky.DEFAULT_EPOCH
+    sky: str = "night-only"
+    sun_max_elevation_deg: float = _sky.SUN_MAX_ELEVATION_DEG
+    epochs: tuple[str, ...] = ()
     wavelength_nm: float = C.WAVELENGTH_M * 1e9
     tx_radius_m: float = C.TX_RADIUS_M
     rx_radius_m: float = C.RX_RADIUS_M
@@ -228,6 +257,7 @@ class Scenario:
     amplitude_normalization: str = "physical"
     repetition_rate_hz: float = C.REPETITION_RATE_HZ
     sky_radiance_uw_per_cm2_sr_nm: float = 1e-3
+    day_sky_radiance_uw_per_cm2_sr_nm: float = 10.0
     fov_sr: float = C.FOV_SR
     filter_bandwidth_nm: float = C.FILTER_BANDWIDTH_M * 1e9
     detection_window_ns: float = C.DETECTION_WINDOW_S * 1e9
@@ -265,7 +295,8 @@ class Scenario:
                 f"min_elevation_deg = {self.min_elevation_deg} must lie in [0, 90)"
             )
         for name, names in (("scheduler", SCHEDULERS),
-                            ("amplitude_normalization", NORMALIZATIONS)):
+                            ("amplitude_normalization", NORMALIZATIONS),
+                            ("sky", SKY_MODELS)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in names:
                 label = "scheduler" if name == "scheduler" else name
@@ -274,6 +305,7 @@ class Scenario:
                 )
         if not isinstance(self.j2, bool):
             raise QsatnetError(f"j2 = {shorten(self.j2)} must be true or false")
+        self._check_epochs()
         if isinstance(self.stations, os.PathLike):
             object.__setattr__(self, "stations", os.fspath(self.stations))
         check_text(
@@ -313,7 +345,42 @@ class Scenario:
                 f"{MAX_STATIONS} stations; give fewer stations"
             )
 
+    def _check_epochs(self) -> None:
+        """Canonicalise ``epoch`` and ``epochs``; refuse what the ephemeris or the sky cannot do."""
+        epochs = self.epochs
+        if isinstance(epochs, str):
+            parsed = _sky.parse_epochs(epochs)
+        elif isinstance(epochs, (list, tuple)):
+            parsed = tuple(_sky.parse_epoch(e) for e in epochs)
+        else:
+            raise QsatnetError(
+                f"epochs = {shorten(epochs)} must be 'seasons' or a list of UTC times"
+            )
+        if len(parsed) > MAX_EPOCHS:
+            raise QsatnetError(
+                f"{len(parsed)} epochs are above the limit of {MAX_EPOCHS} days per scenario; "
+                "give fewer epochs"
+            )
+        if parsed:
+            object.__setattr__(self, "epochs", tuple(_sky.format_epoch(e) for e in parsed))
+            object.__setattr__(self, "epoch", self.epochs[0])
+        epoch = _sky.parse_epoch(self.epoch, allow_none=True)
+        if epoch is None and self.sky != "night-all-day":
+            raise QsatnetError(
+                f"epoch 'none' has no Sun, so sky = '{self.sky}' cannot follow it; give a UTC "
+                f"epoch such as '{_sky.DEFAULT_EPOCH}' or sky = 'night-all-day'"
+            )
+        for e in parsed or (epoch,):
+            if e is not None:
+                _sky.check_epoch_in_range(e, self.duration_s, _sky.format_epoch(e))
+        object.__setattr__(self, "epoch", "none" if epoch is None else _sky.format_epoch(epoch))
+
     # --- derived values ---
+    @property
+    def day_epochs(self) -> tuple[str, ...]:
+        """The epochs of the days this scenario averages (``(epoch,)`` without ``epochs``)."""
+        return self.epochs or (self.epoch,)
+
     @property
     def n_satellites(self) -> int:
         return sum(o.count for o in self.orbits)
@@ -370,6 +437,15 @@ class Scenario:
             if key == "orbits":
                 continue
             expected = types[key]
+            if key == "epochs":
+                if not isinstance(value, (str, list, tuple)) or (
+                    not isinstance(value, str) and not all(isinstance(e, str) for e in value)
+                ):
+                    raise QsatnetError(
+                        f"{origin}: epochs = {shorten(value)} must be 'seasons' or a list of "
+                        "UTC times as strings"
+                    )
+                continue
             if expected == "str" and not isinstance(value, str):
                 raise QsatnetError(f"{origin}: {key} = {shorten(value)} must be a string")
             if expected == "bool" and not isinstance(value, bool):
@@ -438,7 +514,15 @@ class Scenario:
         """A plain mapping that :meth:`from_dict` turns back into an equal scenario."""
         out = dataclasses.asdict(self)
         out["orbits"] = [dataclasses.asdict(o) for o in self.orbits]
+        out["epochs"] = list(self.epochs)
         return out
+
+
+def stored_fields(data: dict[str, Any]) -> dict[str, Any]:
+    """A stored scenario mapping with the :data:`BEFORE_SKY` values where it predates the sky."""
+    if "sky" in data:
+        return dict(data)
+    return {**BEFORE_SKY, **data}
 
 
 def _as_plane(item: Any) -> OrbitPlane:

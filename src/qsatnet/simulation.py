@@ -1,5 +1,7 @@
-"""One simulated day: candidate links -> schedule -> the day metric (SPEC.md s.1-6).
+"""One simulated day: candidate links -> schedule -> the day metric (SPEC.md s.1-6, s.10).
 
+A scenario with several epochs (``epochs``, e.g. the seasons) is one such day per epoch, each in
+the Earth-fixed frame and under the Sun of its own epoch; its metric is the mean of the days'.
 The day is processed in chunks of samples so that memory stays bounded for large
 constellations: each chunk builds its candidate links (:func:`qsatnet.candidates.candidate_links`:
 visibility, geometry, rates), schedules each sample (:mod:`qsatnet.schedule`), and keeps only the
@@ -19,8 +21,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from qsatnet import link, source
-from qsatnet.candidates import candidate_links, source_model
+from qsatnet import link, sky, source
+from qsatnet.candidates import (
+    candidate_links,
+    day_constellation,
+    links_and_sky,
+    radiance_model,
+    source_model,
+)
 from qsatnet.errors import QsatnetError
 from qsatnet.geometry import elevation_and_range, station_ecef_km
 from qsatnet.orbits import Constellation, time_grid_s
@@ -49,18 +57,30 @@ class SimulationResult:
     """The day metric and its companions (SPEC.md s.6).
 
     Attributes:
-        rate_epr_per_s: day-average of the summed rates of the scheduled links, pairs/s.
+        rate_epr_per_s: day-average of the summed rates of the scheduled links, pairs/s (with
+            several epochs, the mean of the days' averages).
         mean_fidelity: rate-weighted mean fidelity of the scheduled links (NaN if none).
         coverage: share of samples with at least one scheduled link.
         pairs_served: number of distinct station pairs served at least once.
-        handovers: number of times a station pair served at two consecutive samples changed
-            its serving satellite.
-        samples, satellites, stations: sizes of the scenario.
+        handovers: number of times a station pair served at two consecutive samples of one day
+            changed its serving satellite.
+        samples: samples simulated, over every epoch; satellites, stations: sizes.
         scheduler: the scheduler used.
         pair_a, pair_b: ``(n_pairs,)`` station indices (a < b) of every pair served.
         pair_rate_epr_per_s: ``(n_pairs,)`` day-average rate of each of those pairs, pairs/s.
         station_names: names of the stations, indexed like ``pair_a``/``pair_b``.
         wall_s: wall time of the simulation, s.
+        sky: the sky model (SPEC.md s.10).
+        epochs: the epoch of each simulated day (``("none",)`` without a date).
+        rates_by_epoch: ``rate_epr_per_s`` of each day, in the order of ``epochs``.
+        station_dark_share: ``(n_stations,)`` share of the samples at which the Sun is at or
+            below ``sun_max_elevation_deg`` at each station; None without a Sun.
+        rate_lost_to_daylight_epr_per_s: day-average of what daylight takes from the network,
+            estimated from each sample's best links: the rate the global greedy schedule
+            carries on every satellite's best link (its two visible stations of highest
+            elevation, night background), less what it carries on every satellite's best link
+            between dark stations (under ``night-only``, an estimate of what the night rule
+            removes). None without a Sun.
     """
 
     rate_epr_per_s: float
@@ -77,6 +97,11 @@ class SimulationResult:
     pair_rate_epr_per_s: np.ndarray
     station_names: tuple[str, ...]
     wall_s: float
+    sky: str = "night-all-day"
+    epochs: tuple[str, ...] = ("none",)
+    rates_by_epoch: tuple[float, ...] = ()
+    station_dark_share: np.ndarray | None = None
+    rate_lost_to_daylight_epr_per_s: float | None = None
 
     def pair_rates(self) -> dict[tuple[str, str], float]:
         """Day-average rate of every served pair, keyed by station names."""
@@ -98,8 +123,23 @@ class SimulationResult:
             "satellites": self.satellites,
             "stations": self.stations,
             "scheduler": self.scheduler,
+            "epoch": self.epochs[0],
+            "epochs": list(self.epochs),
+            "sky": self.sky,
+            "rates_by_epoch": list(self.rates_by_epoch),
+            "rate_lost_to_daylight_epr_per_s": self.rate_lost_to_daylight_epr_per_s,
+            "mean_dark_share": (
+                None if self.station_dark_share is None
+                else float(np.mean(self.station_dark_share))
+            ),
             "wall_s": self.wall_s,
         }
+
+    def dark_shares(self) -> dict[str, float] | None:
+        """The share of dark samples of every station, keyed by name (None without a Sun)."""
+        if self.station_dark_share is None:
+            return None
+        return {n: float(v) for n, v in zip(self.station_names, self.station_dark_share)}
 
 
 def thread_count(threads: int | None = None) -> int:
@@ -168,10 +208,50 @@ def simulate(
     start = time.perf_counter()
     stations = stations if stations is not None else scenario_stations(scenario)
     check_size(scenario.n_satellites, len(stations))
-    const = Constellation.from_planes(scenario.orbits, scenario.altitude_km)
     t_all = time_grid_s(scenario.duration_s, scenario.step_s)
     n_t = t_all.shape[0]
     n_threads = thread_count(threads)
+    epochs = scenario.day_epochs
+    days = []
+    for k, epoch in enumerate(epochs):
+        day = scenario if len(epochs) == 1 else scenario.replace(epochs=(), epoch=epoch)
+        tell = None if progress is None else _offset_progress(progress, k * n_t, len(epochs) * n_t)
+        days.append(
+            _simulate_day(day, stations, _epoch_constellation(scenario, k), t_all, n_threads, tell)
+        )
+    return _metrics(scenario, stations, days, n_t, start)
+
+
+def _epoch_constellation(scenario: Scenario, k: int) -> Constellation:
+    """The satellites on the day of ``scenario.day_epochs[k]``: its Greenwich angle and, with
+    ``j2``, the J2 drift of RAAN and argument of latitude since the first epoch (SPEC.md s.10)."""
+    epochs = scenario.day_epochs
+    const = day_constellation(scenario, epochs[k])
+    if not scenario.j2 or k == 0:
+        return const
+    dt_s = (sky.parse_epoch(epochs[k]) - sky.parse_epoch(epochs[0])).total_seconds()
+    return const.drifted(*sky.j2_drift(const, dt_s))
+
+
+@dataclass(frozen=True)
+class _Day:
+    """The scheduled links of one day, ``(n_sched,)`` each, and its sky figures."""
+
+    t: np.ndarray
+    sat: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    rate: np.ndarray
+    fidelity: np.ndarray
+    dark_counts: np.ndarray | None
+    blocked_rate_sum: float | None
+
+
+def _simulate_day(scenario, stations, const, t_all, n_threads, progress) -> _Day:
+    """Schedule every sample of one day (one epoch) in chunks, in threads."""
+    n_t = t_all.shape[0]
+    sun = (None if scenario.epoch == "none"
+           else sky.sun_over_samples(scenario.epoch, scenario.duration_s, scenario.step_s))
     # Six chunks per thread balance the load (measured on the reference day with 2 threads:
     # 0.255 s with four, 0.229 s with six, 0.232 s with eight); samples are independent, so the
     # chunking changes nothing in the result.
@@ -179,16 +259,19 @@ def simulate(
     # Large constellations over many stations have ~10^5-10^6 links per sample: size the chunks
     # from the busiest of a few probed samples (with a margin of two) so that memory stays bounded.
     probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
-    probe_offsets = candidate_links(scenario, stations, t_all[probe], const).offsets
+    probe_offsets = candidate_links(
+        scenario, stations, t_all[probe], const, None if sun is None else sun[probe]
+    ).offsets
     busiest = int(np.diff(probe_offsets).max())
     per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
-
-    model = source_model(scenario)
+    unit = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)[0]
 
     def run_chunk(lo: int) -> tuple:
-        """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``."""
+        """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``,
+        the chunk's dark counts per station and its blocked rate."""
         t_chunk = t_all[lo : lo + per_chunk]
-        links = candidate_links(scenario, stations, t_chunk, const)
+        sun_chunk = None if sun is None else sun[lo : lo + per_chunk]
+        links, figures = links_and_sky(scenario, stations, t_chunk, const, sun_chunk)
         offsets = links.offsets
         out = []
         # Schedule in batches of whole samples so that memory stays bounded.
@@ -210,8 +293,12 @@ def simulate(
             b0 = b1
         t, s, a, b, r = (np.concatenate([o[i] for o in out]) for i in range(5))
         # fidelity of the scheduled links, from their geometry at their own samples
-        fid = _link_fidelity(scenario, stations, const, model, t_all[t], s, a, b) if t.size else r
-        return t, s, a, b, r, fid
+        fid = _link_fidelity(scenario, stations, const, sun, t_all, t, s, a, b) if t.size else r
+        if sun is None:
+            return t, s, a, b, r, fid, None, None
+        sun_ecef = sky.sun_earth_fixed(sun_chunk, t_chunk, const.greenwich0_rad)
+        dark = sky.dark_counts(sun_ecef, unit, scenario.sun_max_elevation_deg)
+        return t, s, a, b, r, fid, dark, figures.blocked_rate_sum_epr_per_s
 
     starts = range(0, n_t, per_chunk)
     chunk = run_chunk if progress is None else _reporting(run_chunk, per_chunk, n_t, progress)
@@ -221,8 +308,16 @@ def simulate(
         # The compiled kernels release the GIL; map keeps the chunks in time order.
         with ThreadPoolExecutor(max_workers=min(n_threads, len(starts))) as pool:
             parts = list(pool.map(chunk, starts))
-    t, s, a, b, r, fid = (np.concatenate([part[i] for part in parts]) for i in range(6))
-    return _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start)
+    arrays = [np.concatenate([part[i] for part in parts]) for i in range(6)]
+    if sun is None:
+        return _Day(*arrays, None, None)
+    dark = np.sum([part[6] for part in parts], axis=0)
+    return _Day(*arrays, dark, float(sum(part[7] for part in parts)))
+
+
+def _offset_progress(progress, done_before: int, total: int) -> Callable[[int, int], None]:
+    """``progress`` of one day's samples, reported as part of all the days' samples."""
+    return lambda done, _n: progress(done_before + done, total)
 
 
 def check_size(n_satellites: int, n_stations: int) -> None:
@@ -251,26 +346,35 @@ def _reporting(run_chunk, per_chunk: int, n_t: int, progress) -> Callable:
     return wrapped
 
 
-def _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start) -> SimulationResult:
-    """Day metric and companions from the scheduled links and their fidelities, ``(n_sched,)``."""
+def _metrics(scenario, stations, days, n_t, start) -> SimulationResult:
+    """Day metric and companions from the scheduled links of every day (:class:`_Day`)."""
     n_sta = len(stations)
+    n_days = len(days)
+    n_total = n_days * n_t
+    # Day k's samples are numbered k (n_t + 1) + t: no two days' samples are consecutive.
+    t = np.concatenate([d.t + k * (n_t + 1) for k, d in enumerate(days)]) if n_days > 1 else days[0].t
+    s, a, b, r, fid = (
+        np.concatenate([getattr(d, f) for d in days]) if n_days > 1 else getattr(days[0], f)
+        for f in ("sat", "a", "b", "rate", "fidelity")
+    )
     total = float(r.sum())
     mean_fid = float(np.sum(r * fid) / total) if r.size else float("nan")
     pair_key = a.astype(np.int64) * n_sta + b
     keys, inverse = np.unique(pair_key, return_inverse=True)
-    pair_rate = np.bincount(inverse, weights=r, minlength=keys.size) / n_t
+    pair_rate = np.bincount(inverse, weights=r, minlength=keys.size) / n_total
     # Handovers: the same pair served at consecutive samples by a different satellite.
     order = np.lexsort((t, pair_key))
     pk, tt, ss = pair_key[order], t[order], s[order]
     handovers = int(np.sum((pk[1:] == pk[:-1]) & (tt[1:] == tt[:-1] + 1) & (ss[1:] != ss[:-1])))
+    has_sun = days[0].dark_counts is not None
     return SimulationResult(
-        rate_epr_per_s=total / n_t,
+        rate_epr_per_s=total / n_total,
         mean_fidelity=mean_fid,
-        coverage=float(np.unique(t).size / n_t),
+        coverage=float(np.unique(t).size / n_total),
         pairs_served=int(keys.size),
         handovers=handovers,
-        samples=n_t,
-        satellites=const.n_satellites,
+        samples=n_total,
+        satellites=scenario.n_satellites,
         stations=n_sta,
         scheduler=scenario.scheduler,
         pair_a=(keys // n_sta).astype(np.int32),
@@ -278,11 +382,22 @@ def _metrics(scenario, stations, const, t, s, a, b, r, fid, n_t, start) -> Simul
         pair_rate_epr_per_s=pair_rate,
         station_names=tuple(stations.names),
         wall_s=time.perf_counter() - start,
+        sky=scenario.sky,
+        epochs=scenario.day_epochs,
+        rates_by_epoch=tuple(float(d.rate.sum()) / n_t for d in days),
+        station_dark_share=(
+            np.sum([d.dark_counts for d in days], axis=0) / n_total if has_sun else None
+        ),
+        rate_lost_to_daylight_epr_per_s=(
+            sum(d.blocked_rate_sum for d in days) / n_total if has_sun else None
+        ),
     )
 
 
-def _link_fidelity(scenario, stations, const, model, t_s, s, a, b) -> np.ndarray:
-    """Fidelity of the links (t_s, s, a, b), each ``(n,)``, recomputed from their geometry."""
+def _link_fidelity(scenario, stations, const, sun, t_all, t, s, a, b) -> np.ndarray:
+    """Fidelity of the links (sample t, satellite s, stations a, b), each ``(n,)``, recomputed
+    from their geometry (and, under ``radiance``, the P_d of their stations at their sample)."""
+    t_s = t_all[t]
     sat = const.positions_ecef_at_km(t_s, s, scenario.j2)
     unit, radius = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)
     etas = []
@@ -290,5 +405,23 @@ def _link_fidelity(scenario, stations, const, model, t_s, s, a, b) -> np.ndarray
         p = np.einsum("ij,ij->i", sat, unit[g])
         elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g])
         etas.append(link.transmissivity(elev, slant, scenario))
-    _, fid = source.evaluate_pair(model.succ, model.phi, etas[0], etas[1])
+    model = source_model(scenario)
+    if scenario.sky != "radiance":
+        return source.evaluate_pair(model.succ, model.phi, etas[0], etas[1])[1]
+    rad = radiance_model(scenario)
+    sun_ecef = sky.sun_earth_fixed(sun[t], t_s, const.greenwich0_rad)
+    p_dark = np.maximum(*(
+        sky.dark_click_probabilities(
+            np.arcsin(np.clip(np.einsum("ij,ij->i", sun_ecef, unit[g]), -1.0, 1.0)),
+            rad.p_dark_night, rad.p_dark_day,
+        )
+        for g in (a, b)
+    ))
+    night = p_dark == rad.p_dark_night
+    fid = np.empty(t.shape[0])
+    fid[night] = source.evaluate_pair(model.succ, model.phi, etas[0][night], etas[1][night])[1]
+    day = ~night
+    fid[day] = source.evaluate_pair_dark(
+        rad.succ3, rad.phi3, etas[0][day], etas[1][day], p_dark[day]
+    )[1]
     return fid

@@ -118,6 +118,17 @@ def parse_epoch(text: str, *, allow_none: bool = False) -> datetime | None:
     return epoch
 
 
+def format_epoch(epoch: datetime) -> str:
+    """The canonical text of an epoch: ``YYYY-MM-DDTHH:MMZ``, with seconds (and their fraction)
+    only where they are not zero, so that one instant always has one spelling."""
+    text = epoch.astimezone(UTC).strftime("%Y-%m-%dT%H:%M")
+    if epoch.second or epoch.microsecond:
+        text += f":{epoch.second:02d}"
+        if epoch.microsecond:
+            text += f".{epoch.microsecond:06d}".rstrip("0")
+    return text + "Z"
+
+
 def check_epoch_in_range(epoch: datetime, duration_s: float = 0.0, text: str | None = None) -> None:
     """Refuse an epoch (or a run of ``duration_s`` from it) that leaves DE421's range.
 
@@ -227,6 +238,22 @@ def greenwich_angle_rad(epoch: datetime | None) -> float:
         return 0.0
     t = _skyfield_time(epoch, np.zeros(1))
     return float(np.radians(t.gmst[0] * 15.0) % (2.0 * np.pi))
+
+
+@functools.lru_cache(maxsize=64)
+def greenwich_angle_of(epoch_text: str) -> float:
+    """:func:`greenwich_angle_rad` of an epoch's text (``"none"`` gives 0), cached."""
+    return greenwich_angle_rad(parse_epoch(epoch_text, allow_none=True))
+
+
+@functools.lru_cache(maxsize=16)
+def sun_over_samples(epoch_text: str, duration_s: float, step_s: float) -> np.ndarray:
+    """:func:`sun_direction` at the samples t = 0, step, ... < duration of an epoch, cached
+    (read-only ``(n_samples, 3)``): every simulation of an optimiser's run shares it."""
+    n = int(np.ceil(duration_s / step_s - 1e-9))
+    out = sun_direction(parse_epoch(epoch_text), np.arange(n) * step_s)
+    out.flags.writeable = False
+    return out
 
 
 def _sun_unit_exact(epoch: datetime, t_s: np.ndarray) -> np.ndarray:
@@ -348,6 +375,29 @@ def dark_mask(
     return np.asarray(sun_elevation_sine) <= math.sin(limit)
 
 
+def dark_counts(
+    sun_ecef: np.ndarray, station_unit: np.ndarray, sun_max_elevation_deg: float
+) -> np.ndarray:
+    """How many of the samples each station is dark at (the Sun at or below the threshold).
+
+    Args:
+        sun_ecef: ``(n_samples, 3)`` Earth-fixed Sun unit vectors (:func:`sun_earth_fixed`).
+        station_unit: ``(n_stations, 3)`` Earth-fixed radial unit vectors.
+        sun_max_elevation_deg: the threshold, deg.
+
+    Returns:
+        ``(n_stations,)`` int64 counts (computed in blocks of samples, so that memory stays
+        small for large station sets).
+    """
+    limit = math.sin(math.radians(check_sun_max_elevation_deg(sun_max_elevation_deg)))
+    unit_t = np.ascontiguousarray(np.asarray(station_unit, dtype=float).T)
+    counts = np.zeros(unit_t.shape[1], np.int64)
+    block = max(1, (1 << 20) // max(1, unit_t.shape[1]))
+    for lo in range(0, sun_ecef.shape[0], block):
+        counts += np.count_nonzero(sun_ecef[lo : lo + block] @ unit_t <= limit, axis=0)
+    return counts
+
+
 def sky_radiance_w_per_m2_sr_m(
     sun_elevation: np.ndarray,
     night_radiance_w_per_m2_sr_m: float = C.SKY_RADIANCE_W_PER_M2_SR_M,
@@ -392,7 +442,12 @@ def dark_click_probabilities(
     """
     frac = _twilight_fraction(sun_elevation)
     p_n, p_d = _positive("night P_d", p_dark_night), _positive("day P_d", p_dark_day)
-    return np.exp(np.log(p_n) + frac * (np.log(p_d) - np.log(p_n)))
+    out = np.exp(np.log(p_n) + frac * (np.log(p_d) - np.log(p_n)))
+    # The end points exactly (exp(log x) need not be x): a station in full night has the night
+    # model's P_d bit for bit, so its links are those of the night-all-day sky.
+    out[frac <= 0.0] = p_n
+    out[frac >= 1.0] = p_d
+    return out
 
 
 def _twilight_fraction(sun_elevation: np.ndarray) -> np.ndarray:

@@ -376,6 +376,62 @@ def pair_polynomials(amplitudes, p_dark: float) -> tuple[np.ndarray, np.ndarray]
     return np.ascontiguousarray(succ), np.ascontiguousarray(phi)
 
 
+def dark_polynomials(amplitudes) -> tuple[np.ndarray, np.ndarray]:
+    """The coefficients of :func:`pair_polynomials` as polynomials in P_d as well.
+
+    Every accepted event has one click per side, and each side's click probability carries one
+    factor (1 - P_d): (1 - P_d) where a photon arrived (the other detector stays silent), or
+    P_d (1 - P_d) for each polarisation where none did; the one-photon block carries
+    (1 - P_d)^2. Hence, for fixed amplitudes,
+
+        succ(P_d) = (1 - P_d)^2 (S0 + S1 P_d + S2 P_d^2),  phi(P_d) likewise with F0, F1, F2,
+
+    where S0 = succ(0). The other two coefficients follow from :func:`pair_polynomials` at
+    P_d = 1/2 and 1/4, where every click weight is a power of two (exact in binary), by solving
+    the 2x2 system; evaluating the result at any P_d agrees with :func:`pair_polynomials` to
+    rounding (tests/test_source.py). The ``radiance`` sky uses it: a P_d per station and sample.
+
+    Args:
+        amplitudes: ``(3,)`` amplitudes, as for :func:`pair_polynomials`.
+
+    Returns:
+        ``(succ3, phi3)``: two ``(3, 5, 5)`` float64 arrays; ``[d, i, k]`` multiplies
+        ``P_d**d * eta_a**i * eta_b**k`` inside the factor (1 - P_d)^2.
+    """
+    out = []
+    at = {p: pair_polynomials(amplitudes, p) for p in (0.0, 0.5, 0.25)}
+    for which in (0, 1):
+        g0 = at[0.0][which]
+        u = at[0.5][which] / 0.25 - g0  # S1 / 2 + S2 / 4
+        v = at[0.25][which] / 0.5625 - g0  # S1 / 4 + S2 / 16
+        s2 = 8.0 * (u - 2.0 * v)
+        s1 = 2.0 * u - 0.5 * s2
+        out.append(np.ascontiguousarray(np.stack([g0, s1, s2])))
+    return out[0], out[1]
+
+
+def evaluate_pair_dark(succ3, phi3, eta_a, eta_b, p_dark) -> tuple[np.ndarray, np.ndarray]:
+    """Heralding probability and fidelity of links that each have their own P_d.
+
+    Args:
+        succ3, phi3: ``(3, 5, 5)`` from :func:`dark_polynomials`.
+        eta_a, eta_b, p_dark: broadcastable arrays; transmissivities in [0, 1], P_d in [0, 1).
+
+    Returns:
+        ``(p_succ, fidelity)`` as :func:`evaluate_pair`.
+    """
+    p = np.asarray(p_dark, dtype=np.float64)
+    factor = (1.0 - p) ** 2
+    x, y = np.asarray(eta_a, dtype=np.float64), np.asarray(eta_b, dtype=np.float64)
+    parts = [_horner2d(succ3[d], x, y) for d in range(3)]
+    overlaps = [_horner2d(phi3[d], x, y) for d in range(3)]
+    p_succ = factor * (parts[0] + p * (parts[1] + p * parts[2]))
+    overlap = factor * (overlaps[0] + p * (overlaps[1] + p * overlaps[2]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fidelity = np.where(p_succ > 0.0, overlap / p_succ, np.nan)
+    return p_succ, fidelity
+
+
 def _horner2d(coeffs: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """sum_{i,k} coeffs[i, k] x^i y^k for broadcastable float arrays x, y."""
     degree_x, degree_y = coeffs.shape[0] - 1, coeffs.shape[1] - 1

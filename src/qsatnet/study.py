@@ -27,7 +27,7 @@ from qsatnet.runs.driver import (
     optimize,
 )
 from qsatnet.runs.store import RunStore
-from qsatnet.scenario import Scenario
+from qsatnet.scenario import Scenario, stored_fields
 from qsatnet.search.baselines import (
     BASELINES,
     REFERENCE,
@@ -166,7 +166,8 @@ def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, st
                config: StudyConfig) -> list[tuple[str, str]]:
     """How a stored cell differs from this study's, as ``(what differs, remedy)`` pairs."""
     out = []
-    old_sc, new_sc = stored.config.get("scenario", {}), _scenario_identity(sc)
+    old_sc = stored_fields(stored.config.get("scenario", {}))
+    new_sc = _scenario_identity(sc)
     fields = sorted(k for k in set(old_sc) | set(new_sc) if old_sc.get(k) != new_sc.get(k))
     if fields:
         out.append((f"scenario field {', '.join(fields)}", "another --out"))

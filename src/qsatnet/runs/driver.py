@@ -28,7 +28,7 @@ import numpy as np
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
-from qsatnet.scenario import MAX_BUDGET, Scenario
+from qsatnet.scenario import MAX_BUDGET, Scenario, stored_fields
 from qsatnet.search.baselines import BASELINES, REFERENCE, baseline_trials
 from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
 from qsatnet.search.optimizers import METHODS, make_optimizer
@@ -112,6 +112,9 @@ class RunSummary:
     first_iteration_of_best: int | None
     wall_s: float
     trials: list[dict] = field(default_factory=list)
+    epoch: str | None = None
+    sky: str | None = None
+    rates_by_epoch: list[float] | None = None
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -138,6 +141,7 @@ def summarize(store: RunStore, name: str, wall_s: float = 0.0) -> RunSummary:
     from qsatnet.search.baselines import BASELINES
 
     info = store.run(name)
+    scenario = stored_fields(info.config.get("scenario", {}))
     its = load_iterations(store, name)
     red = reduce_run(its)
     trials = [
@@ -159,6 +163,11 @@ def summarize(store: RunStore, name: str, wall_s: float = 0.0) -> RunSummary:
         first_iteration_of_best=red.first_iteration_of_best,
         wall_s=wall_s,
         trials=trials,
+        epoch=scenario.get("epoch"),
+        sky=scenario.get("sky"),
+        rates_by_epoch=(
+            list(best.rates_by_epoch) if best and best.rates_by_epoch is not None else None
+        ),
     )
 
 

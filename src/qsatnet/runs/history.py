@@ -46,8 +46,9 @@ class Iteration:
         mean_fidelity, coverage: of the design's simulation (also on cached iterations), None if
             not simulated or nothing was scheduled.
         sim_wall_s: wall time of the simulator call, s, on the iteration that made it only.
-        pairs_served, handovers: of the design's simulation (also on cached iterations), None
-            if not simulated or not stored (a store written before they were kept).
+        pairs_served, handovers, rates_by_epoch: of the design's simulation (also on cached
+            iterations), None if not simulated or not stored (a store written before they were
+            kept).
     """
 
     number: int
@@ -65,6 +66,7 @@ class Iteration:
     sim_wall_s: float | None
     pairs_served: int | None = None
     handovers: int | None = None
+    rates_by_epoch: tuple[float, ...] | None = None
 
     @property
     def design(self) -> Design:
@@ -142,6 +144,10 @@ def frozen_iterations(rows: list[dict], simulations: dict[str, dict]) -> list[It
                 sim_wall_s=sim["wall_s"] if sim and is_call else None,
                 pairs_served=_whole_or_none(sim.get("pairs_served")) if sim else None,
                 handovers=_whole_or_none(sim.get("handovers")) if sim else None,
+                rates_by_epoch=(
+                    tuple(float(v) for v in sim["rates_by_epoch"])
+                    if sim and sim.get("rates_by_epoch") is not None else None
+                ),
             )
         )
     return out

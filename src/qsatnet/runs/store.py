@@ -8,8 +8,9 @@ Tables:
 - ``simulations``: one row per simulator call of a run, keyed by the design's cache key; written
   the moment the call returns, so an interrupted batch loses nothing already computed. ``seq`` is
   the iteration that first asked for the design, so it does not depend on completion order.
-  ``pairs_served`` and ``handovers`` came with schema 2: a store written before them gains the
-  columns when it is opened for writing, and its earlier rows hold NULL there (not known).
+  ``pairs_served`` and ``handovers`` came with schema 2, ``rates_by_epoch`` (a JSON list, the
+  rate of each epoch's day) with schema 3: a store written before them gains the columns when it
+  is opened for writing, and its earlier rows hold NULL there (not known).
 - ``evaluations``: one row per optimiser iteration (penalised and cached points included), written
   with the optimiser's pickled state in the same transaction after each tell.
 
@@ -45,13 +46,14 @@ from typing import Any
 
 from qsatnet import __version__
 from qsatnet.errors import QsatnetError
+from qsatnet.scenario import stored_fields
 
 try:  # POSIX only; elsewhere runs are not locked against a second process
     import fcntl
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 _MARKER = "qsatnet-run-store"
 _TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_state"})
 # How long, s, a store operation waits for another process's write to finish before failing.
@@ -59,7 +61,10 @@ BUSY_TIMEOUT_S = 30.0
 # The configuration key that holds the digest of the station list's content.
 STATIONS_KEY = "stations_sha256"
 # Columns later schemas added to a table, with their SQL types, in the order they were added.
-_ADDED_COLUMNS = {"simulations": (("pairs_served", "INTEGER"), ("handovers", "INTEGER"))}
+_ADDED_COLUMNS = {
+    "simulations": (("pairs_served", "INTEGER"), ("handovers", "INTEGER"),
+                    ("rates_by_epoch", "TEXT")),
+}
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -89,6 +94,7 @@ CREATE TABLE IF NOT EXISTS simulations (
     seq INTEGER NOT NULL,
     pairs_served INTEGER,
     handovers INTEGER,
+    rates_by_epoch TEXT,
     PRIMARY KEY (run, key)
 );
 CREATE TABLE IF NOT EXISTS evaluations (
@@ -142,12 +148,17 @@ def station_digest(station_list: list[dict]) -> str:
 def _identity(config: dict, station_list: list[dict]) -> dict:
     """What identifies a run: its configuration without the budget, with the station digest.
 
+    A scenario stored before the sky fields existed gets the values of the model before them
+    (:func:`qsatnet.scenario.stored_fields`).
+
     Stores written before the digest existed keep their station list beside the configuration,
     so their digest is computed from it; their configuration also held the budget.
     """
     out = dict(config)
     out.pop("budget", None)
     out.setdefault(STATIONS_KEY, station_digest(station_list))
+    if isinstance(out.get("scenario"), dict):
+        out["scenario"] = stored_fields(out["scenario"])
     return out
 
 
@@ -598,23 +609,25 @@ class RunStore:
         fid = outcome.mean_fidelity
         pairs = getattr(outcome, "pairs_served", None)
         handovers = getattr(outcome, "handovers", None)
+        by_epoch = getattr(outcome, "rates_by_epoch", None)
         with self._db:
             self._db.execute(
                 "INSERT OR IGNORE INTO simulations (run, key, inclinations, counts, rate, "
-                "fidelity, coverage, wall_s, seq, pairs_served, handovers) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "fidelity, coverage, wall_s, seq, pairs_served, handovers, rates_by_epoch) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (run, key, json.dumps(list(inclinations)), json.dumps(list(counts)),
                  outcome.rate_epr_per_s, None if fid != fid else fid, outcome.coverage,
                  outcome.wall_s, seq, None if pairs is None else int(pairs),
-                 None if handovers is None else int(handovers)),
+                 None if handovers is None else int(handovers),
+                 None if by_epoch is None else json.dumps([float(r) for r in by_epoch])),
             )
 
     @_guarded
     def simulations(self, run: str) -> dict[str, dict]:
         """The run's simulator calls by cache key.
 
-        Each is a dict of ``rate``, ``fidelity``, ``coverage``, ``wall_s``, ``pairs_served`` and
-        ``handovers``; the last two are None where not known (rows of a store written before
+        Each is a dict of ``rate``, ``fidelity``, ``coverage``, ``wall_s``, ``pairs_served``,
+        ``handovers`` and ``rates_by_epoch`` (a list); the last three are None where not known (rows of a store written before
         they were kept, which a read-only store still lacks the columns for).
         """
         have = set(self._columns("simulations"))
@@ -625,7 +638,11 @@ class RunStore:
             "WHERE run = ?", (run,)
         )
         names = ("rate", "fidelity", "coverage", "wall_s", *extra)
-        return {row[0]: dict(zip(names, row[1:])) for row in rows}
+        out = {row[0]: dict(zip(names, row[1:])) for row in rows}
+        for sim in out.values():
+            if sim["rates_by_epoch"] is not None:
+                sim["rates_by_epoch"] = json.loads(sim["rates_by_epoch"])
+        return out
 
     @_guarded
     def simulator_calls(self, run: str) -> int:

@@ -22,7 +22,7 @@ rate_tol = 1e-9  # relative: both paths evaluate the same polynomial model in fl
 # One plane over four stations close enough to share satellites (western Europe).
 STATIONS = Stations(("Paris", "Munich", "Milan", "London"), [48.9, 48.1, 45.5, 51.5],
                     [2.35, 11.6, 9.2, -0.13])
-DAY = Scenario(orbits=(OrbitPlane(53.0, 8, 10.0),), step_s=120.0)
+DAY = Scenario(orbits=(OrbitPlane(53.0, 8, 10.0),), step_s=120.0, epoch="none", sky="night-all-day")
 
 
 def _elevation_and_range(sat_km, sta_km):

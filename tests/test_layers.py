@@ -17,13 +17,13 @@ ROOT = Path(qsatnet.__file__).parent
 # Top to bottom; a module may import from its own layer and the layers above it.
 LAYERS = [
     ["errors", "constants"],
+    ["sky"],
     ["scenario"],
     ["orbits"],
     ["stations"],
     ["geometry"],
     ["link"],
     ["source"],
-    ["sky"],
     ["candidates"],
     ["matching"],
     ["schedule"],

@@ -37,6 +37,8 @@ def test_every_range_edge_simulates_to_finite_numbers(name):
         edges = [{"step_s": low, "duration_s": 1.0}, {"step_s": high, "duration_s": high}]
     if name == "duration_s":  # the step may not exceed the duration
         edges = [{"duration_s": 1e-3, "step_s": 1e-3}, {"duration_s": high, "step_s": high / 1000}]
+    if name in ("step_s", "duration_s"):  # runs far beyond the ephemeris: no Sun
+        edges = [{**e, "epoch": "none", "sky": "night-all-day"} for e in edges]
     for changes in edges:
         scenario = TINY.replace(**changes)
         try:
@@ -75,7 +77,7 @@ def test_progress_callback_changes_nothing():
     plain = simulate(TINY, threads=2)
     seen = simulate(TINY, threads=2, progress=lambda done, total: calls.append((done, total)))
     for field in ("rate_epr_per_s", "mean_fidelity", "coverage", "pairs_served", "handovers"):
-        assert getattr(plain, field) == getattr(seen, field)
+        np.testing.assert_equal(getattr(plain, field), getattr(seen, field))
     np.testing.assert_array_equal(plain.pair_rate_epr_per_s, seen.pair_rate_epr_per_s)
     dones = [d for d, _ in calls]
     assert dones == sorted(dones) and dones[-1] == TINY.n_samples

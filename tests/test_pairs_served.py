@@ -15,8 +15,10 @@ from qsatnet.search.objective import constellation_scenario
 from qsatnet.simulation import scenario_stations, simulate
 
 # 12 satellites over the 100 population stations for 1 hour at 5 min steps: milliseconds a call.
-TINY_FLAGS = ["--orbit", "53:12", "--duration-h", "1", "--step-s", "300"]
-TINY = Scenario(orbits=(OrbitPlane(53.0, 12),), duration_s=3600.0, step_s=300.0)
+# An hour of night over Europe, Africa and western Asia (the September equinox, 18:19 UTC).
+EVENING = "2025-09-22T18:19Z"
+TINY_FLAGS = ["--orbit", "53:12", "--duration-h", "1", "--step-s", "300", "--epoch", EVENING]
+TINY = Scenario(orbits=(OrbitPlane(53.0, 12),), duration_s=3600.0, step_s=300.0, epoch=EVENING)
 
 # The tables of a schema 1 store, as qsatnet wrote them before pairs served were kept.
 SCHEMA_1 = """
@@ -168,7 +170,7 @@ def test_an_old_store_opens_resumes_and_reports(tmp_path):
         its = history.load_iterations(s, "r")
         schema = s._db.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone()[0]
     assert schema == str(SCHEMA_VERSION)
-    assert _columns(path, "simulations")[-2:] == ["pairs_served", "handovers"]
+    assert _columns(path, "simulations")[-3:] == ["pairs_served", "handovers", "rates_by_epoch"]
     with RunStore(tmp_path / "whole.sqlite") as s:
         optimize(TINY, OptimizeConfig(**config, budget=4), s, run="r")
         whole = s.iterations("r")
@@ -187,7 +189,7 @@ def test_two_stores_opening_an_old_store_add_its_columns_once(tmp_path):
     stale = RunStore(path, create=False)  # looks before the other process migrates ...
     try:
         missing = stale._missing_columns()
-        assert [name for _, name, _ in missing] == ["pairs_served", "handovers"]
+        assert [name for _, name, _ in missing] == ["pairs_served", "handovers", "rates_by_epoch"]
         with RunStore(path):  # ... which adds the columns meanwhile
             pass
         stale.close()

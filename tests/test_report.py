@@ -16,6 +16,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from qsatnet import report
+from qsatnet.scenario import BEFORE_SKY
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.store import RunStore
 from qsatnet.search.objective import Outcome
@@ -488,7 +489,9 @@ def mixed(tmp_path_factory):
     the same scenario), 2 h, another station list under the same name, another sky."""
     out = tmp_path_factory.mktemp("mixed")
     moved = [dict(TINY_STATIONS[0], lat_deg=11.0), *TINY_STATIONS[1:]]
-    full = report._default_scenario()
+    # a scenario stored before the sky fields is the model without a Sun: the same scenario as
+    # every default field with the sky fields of that model
+    full = {**report._default_scenario(), **BEFORE_SKY}
     with RunStore(out / "runs.sqlite") as store:
         _one_run(store, "day", [3.0, 5.0])
         _one_run(store, "day-all-fields", [4.0], **{**full, "stations": "population"})

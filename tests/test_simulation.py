@@ -52,15 +52,17 @@ def test_link_budget_shrinks_chunks_without_changing_the_result(monkeypatch):
 
     whole = simulate(SHORT, threads=2)
     calls = []
-    real = simulation.candidate_links
 
-    def counting(scenario, stations, t_s, constellation=None):
-        calls.append(t_s.shape[0])
-        return real(scenario, stations, t_s, constellation)
+    def counting(real):
+        def wrapped(scenario, stations, t_s, *args):
+            calls.append(t_s.shape[0])
+            return real(scenario, stations, t_s, *args)
+        return wrapped
 
     # a budget below one sample's links: every chunk is a single sample
     monkeypatch.setattr(simulation, "_MAX_LINKS_PER_CHUNK", 10)
-    monkeypatch.setattr(simulation, "candidate_links", counting)
+    monkeypatch.setattr(simulation, "candidate_links", counting(simulation.candidate_links))
+    monkeypatch.setattr(simulation, "links_and_sky", counting(simulation.links_and_sky))
     small = simulate(SHORT, threads=2)
     assert calls[0] == simulation._PROBE_SAMPLES  # the probe
     assert set(calls[1:]) == {1} and len(calls) == 1 + small.samples
@@ -95,6 +97,15 @@ def _plain_day(sc, stations):
     )
     lam = sc.wavelength_nm * 1e-9
     a_tx, a_rx = np.pi * sc.tx_radius_m**2, np.pi * sc.rx_radius_m**2
+    # The Sun: Skyfield's GMST at the epoch and the Sun's direction from qsatnet.sky (tested
+    # against the Astronomical Almanac in test_sky.py); the night rule is applied here.
+    gmst0, sun = 0.0, None
+    if sc.epoch != "none":
+        from qsatnet import sky
+
+        epoch = sky.parse_epoch(sc.epoch)
+        gmst0 = float(np.radians(sky._skyfield_time(epoch, np.zeros(1)).gmst[0] * 15.0))
+        sun = sky.sun_direction(epoch, np.arange(sc.n_samples) * sc.step_s)
 
     def eta_of(elev, d_km):
         diff = min(1.0, sc.tx_efficiency * sc.rx_efficiency * a_tx * a_rx / (lam * d_km * 1e3) ** 2)
@@ -109,8 +120,12 @@ def _plain_day(sc, stations):
     served = []  # (t, sat, a, b, rate, fidelity)
     for k in range(n_t):
         t = k * sc.step_s
-        g = w_e * t
+        g = gmst0 + w_e * t
         earth = np.array([[np.cos(g), np.sin(g), 0], [-np.sin(g), np.cos(g), 0], [0, 0, 1]])
+        lit = set()
+        if sun is not None and sc.sky == "night-only":
+            sun_up = np.degrees(np.arcsin(up @ (earth @ sun[k])))
+            lit = set(np.flatnonzero(sun_up > sc.sun_max_elevation_deg).tolist())
         links = []
         for s, (inc, raan, u0) in enumerate(elements):
             u = u0 + n_motion * t
@@ -123,7 +138,7 @@ def _plain_day(sc, stations):
                 los = pos - sta[i]
                 d = np.linalg.norm(los)
                 elev = np.arcsin(los @ up[i] / d)
-                if elev >= np.radians(sc.min_elevation_deg):
+                if elev >= np.radians(sc.min_elevation_deg) and i not in lit:
                     seen[i] = eta_of(elev, d)
             for i, eta_i in seen.items():
                 for j, eta_j in seen.items():
@@ -153,14 +168,20 @@ def _plain_day(sc, stations):
     }
 
 
-def test_simulate_equals_an_independent_plain_loop():
+@pytest.mark.parametrize(
+    "sky_fields",
+    [{"epoch": "none", "sky": "night-all-day"}, {"epoch": "2025-09-22T18:19Z"},
+     {"epoch": "2025-06-21T02:42Z"}],
+    ids=["no-sun", "night-only-september", "night-only-june"],
+)
+def test_simulate_equals_an_independent_plain_loop(sky_fields):
     """60 satellites, 1 hour, the population stations: simulate(..., "global-greedy") against
-    a loop that shares only the source model with it."""
+    a loop that shares only the source model and the Sun's direction with it."""
     from qsatnet.scenario import OrbitPlane
     from qsatnet.simulation import scenario_stations
 
     planes = tuple(OrbitPlane(inc, 20, raan) for inc, raan in ((53, 0), (97.6, 60), (30, 200)))
-    sc = Scenario(orbits=planes, duration_s=3600.0, scheduler="global-greedy")
+    sc = Scenario(orbits=planes, duration_s=3600.0, scheduler="global-greedy", **sky_fields)
     stations = scenario_stations(sc)
     plain = _plain_day(sc, stations)
     got = simulate(sc, stations, threads=1)

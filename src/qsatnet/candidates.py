@@ -390,17 +390,20 @@ def day_constellation(scenario: Scenario, epoch: str | None = None) -> Constella
 
 @dataclass(frozen=True)
 class SkyFigures:
-    """What the Sun did to the candidate links of some samples (SPEC.md s.10).
+    """What the Sun does to the candidate links of some samples (SPEC.md s.10).
 
     Attributes:
-        blocked_rate_sum_epr_per_s: summed over the samples, the rate the global greedy
-            schedule carries on every satellite's best link (its two visible stations of highest
-            elevation), less what it carries on every satellite's best link between dark
-            stations (night background, never below 0): an estimate of what daylight takes
-            from the network. Divide by the samples for a rate.
+        best_links: every satellite's best link at every sample: its two visible stations of
+            highest elevation (its best link, since a link's rate grows with both
+            transmissivities), rated at the night background.
+        best_dark_links: every satellite's best link between dark stations, alike.
+
+    The rate a schedule carries on the first less what it carries on the second estimates what
+    daylight takes from the network (:attr:`qsatnet.SimulationResult.rate_lost_to_daylight_epr_per_s`).
     """
 
-    blocked_rate_sum_epr_per_s: float
+    best_links: CandidateLinks
+    best_dark_links: CandidateLinks
 
 
 def candidate_links(
@@ -445,8 +448,8 @@ def links_and_sky(
         sun_ecef = sky.sun_earth_fixed(sun_unit, t_s, const.greenwich0_rad)
         sine = np.einsum("ij,ij->i", sun_ecef[t_idx], unit[g_idx])
         dark = sine <= np.sin(np.radians(scenario.sun_max_elevation_deg))
-        figures = SkyFigures(_blocked_rate(scenario, const, model, (t_idx, s_idx, g_idx), p,
-                                           dark, radius[g_idx]))
+        figures = _sky_figures(scenario, const, model, (t_idx, s_idx, g_idx), p, dark,
+                               radius[g_idx], (t_s.shape[0], len(stations)))
         if scenario.sky == "night-only":
             t_idx, s_idx, g_idx, p = t_idx[dark], s_idx[dark], g_idx[dark], p[dark]
         elif scenario.sky == "radiance":
@@ -473,17 +476,13 @@ def links_and_sky(
     return links, figures
 
 
-def _blocked_rate(scenario, const, model, triples, p_km, dark, station_radius) -> float:
-    """:attr:`SkyFigures.blocked_rate_sum_epr_per_s` of the visible triples (night P_d)."""
-    from qsatnet.schedule import schedule_links  # the schedulers sit above this module
-
+def _sky_figures(scenario, const, model, triples, p_km, dark, station_radius, sizes) -> SkyFigures:
+    """The :class:`SkyFigures` of the visible triples; ``sizes`` is ``(n_samples, n_stations)``."""
     t_idx, s_idx, g_idx = triples
-    if not t_idx.size:
-        return 0.0
-    starts = _group_starts(t_idx, s_idx)
+    n_t, n_sta = sizes
+    starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
     best = _best_pairs(starts, p_km, dark)
-    n_t = int(t_idx.max()) + 1
-    carried = []
+    out = []
     for col in (0, 2):
         ok = np.flatnonzero(best[:, col + 1] >= 0)
         i, j = best[ok, col], best[ok, col + 1]
@@ -494,10 +493,7 @@ def _blocked_rate(scenario, const, model, triples, p_km, dark, station_radius) -
         r, f = model.rate_and_fidelity(etas[0], etas[1])
         good = (r >= scenario.min_rate_epr_per_s) & (f >= scenario.min_fidelity)
         i, j, r = i[good], j[good], r[good]
-        t = t_idx[i]
-        offsets = np.searchsorted(t, np.arange(n_t + 1)).astype(np.int64)
+        offsets = np.searchsorted(t_idx[i], np.arange(n_t + 1)).astype(np.int64)
         a, b = np.minimum(g_idx[i], g_idx[j]), np.maximum(g_idx[i], g_idx[j])
-        links = CandidateLinks(offsets, s_idx[i], a, b, r, const.n_satellites,
-                               int(g_idx.max()) + 1)
-        carried.append(float(r[schedule_links(links, "global-greedy")].sum()))
-    return max(carried[0] - carried[1], 0.0)
+        out.append(CandidateLinks(offsets, s_idx[i], a, b, r, const.n_satellites, n_sta))
+    return SkyFigures(*out)

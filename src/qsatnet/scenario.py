@@ -305,7 +305,6 @@ class Scenario:
                 )
         if not isinstance(self.j2, bool):
             raise QsatnetError(f"j2 = {shorten(self.j2)} must be true or false")
-        self._check_epochs()
         if isinstance(self.stations, os.PathLike):
             object.__setattr__(self, "stations", os.fspath(self.stations))
         check_text(
@@ -344,6 +343,7 @@ class Scenario:
                 f"station_count = {shorten(self.station_count)} is above the limit of "
                 f"{MAX_STATIONS} stations; give fewer stations"
             )
+        self._check_epochs()
 
     def _check_epochs(self) -> None:
         """Canonicalise ``epoch`` and ``epochs``; refuse what the ephemeris or the sky cannot do."""
@@ -361,8 +361,8 @@ class Scenario:
                 f"{len(parsed)} epochs are above the limit of {MAX_EPOCHS} days per scenario; "
                 "give fewer epochs"
             )
+        object.__setattr__(self, "epochs", tuple(_sky.format_epoch(e) for e in parsed))
         if parsed:
-            object.__setattr__(self, "epochs", tuple(_sky.format_epoch(e) for e in parsed))
             object.__setattr__(self, "epoch", self.epochs[0])
         epoch = _sky.parse_epoch(self.epoch, allow_none=True)
         if epoch is None and self.sky != "night-all-day":

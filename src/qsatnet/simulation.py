@@ -298,7 +298,11 @@ def _simulate_day(scenario, stations, const, t_all, n_threads, progress) -> _Day
             return t, s, a, b, r, fid, None, None
         sun_ecef = sky.sun_earth_fixed(sun_chunk, t_chunk, const.greenwich0_rad)
         dark = sky.dark_counts(sun_ecef, unit, scenario.sun_max_elevation_deg)
-        return t, s, a, b, r, fid, dark, figures.blocked_rate_sum_epr_per_s
+        blocked = sum(
+            float(x.rate_epr_per_s[schedule_links(x, "global-greedy")].sum()) * sign
+            for x, sign in ((figures.best_links, 1.0), (figures.best_dark_links, -1.0))
+        )
+        return t, s, a, b, r, fid, dark, blocked
 
     starts = range(0, n_t, per_chunk)
     chunk = run_chunk if progress is None else _reporting(run_chunk, per_chunk, n_t, progress)
@@ -389,7 +393,7 @@ def _metrics(scenario, stations, days, n_t, start) -> SimulationResult:
             np.sum([d.dark_counts for d in days], axis=0) / n_total if has_sun else None
         ),
         rate_lost_to_daylight_epr_per_s=(
-            sum(d.blocked_rate_sum for d in days) / n_total if has_sun else None
+            max(sum(d.blocked_rate_sum for d in days), 0.0) / n_total if has_sun else None
         ),
     )
 

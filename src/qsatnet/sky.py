@@ -34,15 +34,11 @@ import math
 import re
 from datetime import UTC, datetime, timedelta
 from importlib import resources
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qsatnet import constants as C
 from qsatnet.errors import QsatnetError, shorten
-
-if TYPE_CHECKING:  # pragma: no cover - typing only
-    from qsatnet.orbits import Constellation
 
 # --- defaults of SPEC.md section 10 ---
 DEFAULT_EPOCH = "2025-03-20T09:01Z"  # March equinox 2025
@@ -137,7 +133,10 @@ def check_epoch_in_range(epoch: datetime, duration_s: float = 0.0, text: str | N
     """
     first = datetime(1899, 7, 30, tzinfo=UTC)  # one day inside the first TDB day
     last = datetime(2053, 10, 8, tzinfo=UTC)  # one day inside the last
-    end = epoch + timedelta(seconds=float(duration_s))
+    try:
+        end = epoch + timedelta(seconds=float(duration_s))
+    except OverflowError:  # beyond year 9999: far outside the ephemeris too
+        end = datetime.max.replace(tzinfo=UTC)
     if epoch < first or end > last:
         shown = shorten(text) if text is not None else epoch.isoformat()
         if duration_s > 0:
@@ -447,6 +446,8 @@ def dark_click_probabilities(
     # model's P_d bit for bit, so its links are those of the night-all-day sky.
     out[frac <= 0.0] = p_n
     out[frac >= 1.0] = p_d
+    if p_n == p_d:  # one background day and night
+        out[...] = p_n
     return out
 
 
@@ -466,7 +467,7 @@ def _positive(name: str, value: float) -> float:
 # --- J2 drift between epochs ---------------------------------------------------------------------
 
 
-def argument_of_latitude_j2_rate_rad_per_s(constellation: Constellation) -> np.ndarray:
+def argument_of_latitude_j2_rate_rad_per_s(constellation) -> np.ndarray:
     """The J2 part of du/dt for circular orbits, ``(n_sat,)`` rad/s (added to the mean motion n).
 
     du/dt = n + 3/4 n J2 (R_E / a)^2 (8 cos^2 i - 2): the sum of the secular rates of the argument
@@ -480,7 +481,7 @@ def argument_of_latitude_j2_rate_rad_per_s(constellation: Constellation) -> np.n
     return 0.75 * n * C.J2_EARTH * ratio**2 * (8.0 * cos2 - 2.0)
 
 
-def j2_drift(constellation: Constellation, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+def j2_drift(constellation, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The J2 secular drift of each satellite's RAAN and argument of latitude over ``dt_s``.
 
     The RAAN drift is :meth:`qsatnet.orbits.Constellation.raan_rate_rad_per_s` times ``dt_s``

@@ -181,14 +181,20 @@ def _one_side_clicks(n_h: int, n_v: int, p_dark: float) -> dict[str, float]:
     Returns the probability of each outcome "only the H detector clicks" / "only the V detector
     clicks", given ``n_h`` and ``n_v`` photons arriving; outcomes with zero or two clicks are absent.
     """
+    return _side_clicks(n_h, n_v, 1.0 - p_dark, p_dark * (1.0 - p_dark))
+
+
+def _side_clicks(n_h: int, n_v: int, photon: float, background: float) -> dict[str, float]:
+    """:func:`_one_side_clicks` with the weights given: ``photon`` for the detector a photon
+    reached (the other silent), ``background`` for either detector when no photon arrived."""
     if n_h >= 1 and n_v >= 1:
         return {}
     if n_h >= 1:
-        return {"H": 1.0 - p_dark}
+        return {"H": photon}
     if n_v >= 1:
-        return {"V": 1.0 - p_dark}
+        return {"V": photon}
     # Nothing arrived: one detector fires on background, the other stays silent.
-    return {"H": p_dark * (1.0 - p_dark), "V": p_dark * (1.0 - p_dark)}
+    return {"H": background, "V": background}
 
 
 def heralded_state_reference(eta_a: float, eta_b: float, p_dark: float, amplitudes) -> np.ndarray:
@@ -331,7 +337,22 @@ def pair_polynomials(amplitudes, p_dark: float) -> tuple[np.ndarray, np.ndarray]
         SPEC.md section 4 (Success; Fidelity).
     """
     p_dark = _check_probability("p_dark", p_dark, below_one=True)
-    c = _check_amplitudes(amplitudes)
+    return _pair_tables(
+        _check_amplitudes(amplitudes),
+        lambda n_h, n_v: _one_side_clicks(n_h, n_v, p_dark),
+        (1.0 - p_dark) ** 2,
+    )
+
+
+def _pair_tables(c: np.ndarray, side_clicks, block_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """The enumeration of :func:`pair_polynomials` with the click weights given.
+
+    Args:
+        c: checked amplitudes.
+        side_clicks: ``side_clicks(n_h, n_v)`` -> ``{polarisation: weight}`` of one side's single
+            clicks given the photons that arrived there (:func:`_one_side_clicks`).
+        block_weight: the weight of the one-photon-per-side block ((1 - P_d)^2).
+    """
     succ = np.zeros((POLY_DEGREE + 1, POLY_DEGREE + 1))
     phi = np.zeros_like(succ)
     # Per-pattern contribution to <Phi+|.|Phi+>: HH and VV diagonal entries count one half.
@@ -354,8 +375,8 @@ def pair_polynomials(amplitudes, p_dark: float) -> tuple[np.ndarray, np.ndarray]
                 amps, _ = block.setdefault(environment, (np.zeros(4), (lost_a, lost_b)))
                 amps[_SINGLE_PHOTON_PATTERNS[received]] += constant
                 continue
-            side_a = _one_side_clicks(received[0], received[2], p_dark)
-            side_b = _one_side_clicks(received[1], received[3], p_dark)
+            side_a = side_clicks(received[0], received[2])
+            side_b = side_clicks(received[1], received[3])
             weights = np.zeros(4)
             for pol_a, p_a in side_a.items():
                 for pol_b, p_b in side_b.items():
@@ -370,7 +391,7 @@ def pair_polynomials(amplitudes, p_dark: float) -> tuple[np.ndarray, np.ndarray]
     for amps, (lost_a, lost_b) in block.values():
         # One photon kept on each side, so every block term shares eta_a eta_b.
         shape = np.outer(_loss_polynomial(1, lost_a), _loss_polynomial(1, lost_b))
-        rho = (1.0 - p_dark) ** 2 * np.outer(amps, amps)
+        rho = block_weight * np.outer(amps, amps)
         succ += np.trace(rho) * shape
         phi += 0.5 * (rho[0, 0] + rho[3, 3] + 2.0 * rho[0, 3]) * shape
     return np.ascontiguousarray(succ), np.ascontiguousarray(phi)
@@ -386,10 +407,11 @@ def dark_polynomials(amplitudes) -> tuple[np.ndarray, np.ndarray]:
 
         succ(P_d) = (1 - P_d)^2 (S0 + S1 P_d + S2 P_d^2),  phi(P_d) likewise with F0, F1, F2,
 
-    where S0 = succ(0). The other two coefficients follow from :func:`pair_polynomials` at
-    P_d = 1/2 and 1/4, where every click weight is a power of two (exact in binary), by solving
-    the 2x2 system; evaluating the result at any P_d agrees with :func:`pair_polynomials` to
-    rounding (tests/test_source.py). The ``radiance`` sky uses it: a P_d per station and sample.
+    where S_k gathers the events with k sides that received no photon. They come from the same
+    enumeration with other click weights: 1 where a photon arrived and 0 where none did gives
+    S0 (with the block); 0 and 1 give S2; 1 and 1 give S0 + S1 + S2, hence S1. Evaluated at
+    any P_d this agrees with :func:`pair_polynomials` to rounding (tests/test_sky_model.py).
+    The ``radiance`` sky uses it: a P_d per station and sample.
 
     Args:
         amplitudes: ``(3,)`` amplitudes, as for :func:`pair_polynomials`.
@@ -398,15 +420,18 @@ def dark_polynomials(amplitudes) -> tuple[np.ndarray, np.ndarray]:
         ``(succ3, phi3)``: two ``(3, 5, 5)`` float64 arrays; ``[d, i, k]`` multiplies
         ``P_d**d * eta_a**i * eta_b**k`` inside the factor (1 - P_d)^2.
     """
+    c = _check_amplitudes(amplitudes)
+
+    def weights(photon: float, background: float):
+        return lambda n_h, n_v: _side_clicks(n_h, n_v, photon, background)
+
+    s0 = _pair_tables(c, weights(1.0, 0.0), 1.0)
+    s2 = _pair_tables(c, weights(0.0, 1.0), 0.0)
+    every = _pair_tables(c, weights(1.0, 1.0), 1.0)
     out = []
-    at = {p: pair_polynomials(amplitudes, p) for p in (0.0, 0.5, 0.25)}
     for which in (0, 1):
-        g0 = at[0.0][which]
-        u = at[0.5][which] / 0.25 - g0  # S1 / 2 + S2 / 4
-        v = at[0.25][which] / 0.5625 - g0  # S1 / 4 + S2 / 16
-        s2 = 8.0 * (u - 2.0 * v)
-        s1 = 2.0 * u - 0.5 * s2
-        out.append(np.ascontiguousarray(np.stack([g0, s1, s2])))
+        s1 = every[which] - s0[which] - s2[which]
+        out.append(np.ascontiguousarray(np.stack([s0[which], s1, s2[which]])))
     return out[0], out[1]
 
 

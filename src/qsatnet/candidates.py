@@ -446,7 +446,10 @@ def links_and_sky(
         if sun_unit is None:
             sun_unit = sky.sun_direction(sky.parse_epoch(scenario.epoch), t_s)
         sun_ecef = sky.sun_earth_fixed(sun_unit, t_s, const.greenwich0_rad)
-        sine = np.einsum("ij,ij->i", sun_ecef[t_idx], unit[g_idx])
+        if t_s.shape[0] * unit.shape[0] <= 4 * t_idx.shape[0]:  # every station and sample
+            sine = (sun_ecef @ unit.T)[t_idx, g_idx]
+        else:  # a few visible stations among many: only those
+            sine = np.einsum("ij,ij->i", sun_ecef[t_idx], unit[g_idx])
         dark = sine <= np.sin(np.radians(scenario.sun_max_elevation_deg))
         figures = _sky_figures(scenario, const, model, (t_idx, s_idx, g_idx), p, dark,
                                radius[g_idx], (t_s.shape[0], len(stations)))

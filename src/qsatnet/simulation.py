@@ -212,13 +212,24 @@ def simulate(
     n_t = t_all.shape[0]
     n_threads = thread_count(threads)
     epochs = scenario.day_epochs
-    days = []
-    for k, epoch in enumerate(epochs):
-        day = scenario if len(epochs) == 1 else scenario.replace(epochs=(), epoch=epoch)
-        tell = None if progress is None else _offset_progress(progress, k * n_t, len(epochs) * n_t)
-        days.append(
-            _simulate_day(day, stations, _epoch_constellation(scenario, k), t_all, n_threads, tell)
-        )
+    # Every day's chunks go to one pool, so that no thread idles at the end of a day.
+    plans = [
+        _DayPlan(scenario if len(epochs) == 1 else scenario.replace(epochs=(), epoch=epoch),
+                 stations, _epoch_constellation(scenario, k), t_all, n_threads)
+        for k, epoch in enumerate(epochs)
+    ]
+    tasks = [(plan, lo) for plan in plans for lo in plan.starts]
+    run = _reporting(len(epochs) * n_t, progress)
+    if n_threads == 1 or len(tasks) == 1:
+        parts = [run(task) for task in tasks]
+    else:
+        # The compiled kernels release the GIL; map keeps the chunks in time order.
+        with ThreadPoolExecutor(max_workers=min(n_threads, len(tasks))) as pool:
+            parts = list(pool.map(run, tasks))
+    days, k = [], 0
+    for plan in plans:
+        days.append(plan.day(parts[k : k + len(plan.starts)]))
+        k += len(plan.starts)
     return _metrics(scenario, stations, days, n_t, start)
 
 
@@ -247,31 +258,38 @@ class _Day:
     blocked_rate_sum: float | None
 
 
-def _simulate_day(scenario, stations, const, t_all, n_threads, progress) -> _Day:
-    """Schedule every sample of one day (one epoch) in chunks, in threads."""
-    n_t = t_all.shape[0]
-    sun = (None if scenario.epoch == "none"
-           else sky.sun_over_samples(scenario.epoch, scenario.duration_s, scenario.step_s))
-    # Six chunks per thread balance the load (measured on the reference day with 2 threads:
-    # 0.255 s with four, 0.229 s with six, 0.232 s with eight); samples are independent, so the
-    # chunking changes nothing in the result.
-    per_chunk = max(1, min(_SAMPLES_PER_CHUNK, -(-n_t // (6 * n_threads))))
-    # Large constellations over many stations have ~10^5-10^6 links per sample: size the chunks
-    # from the busiest of a few probed samples (with a margin of two) so that memory stays bounded.
-    probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
-    probe_offsets = candidate_links(
-        scenario, stations, t_all[probe], const, None if sun is None else sun[probe]
-    ).offsets
-    busiest = int(np.diff(probe_offsets).max())
-    per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
-    unit = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)[0]
+class _DayPlan:
+    """One day (one epoch) cut into chunks of samples: :meth:`run` schedules a chunk,
+    :meth:`day` joins the chunks' results."""
 
-    def run_chunk(lo: int) -> tuple:
+    def __init__(self, scenario, stations, const, t_all, n_threads):
+        self.scenario, self.stations, self.const, self.t_all = scenario, stations, const, t_all
+        n_t = t_all.shape[0]
+        self.sun = (None if scenario.epoch == "none"
+                    else sky.sun_over_samples(scenario.epoch, scenario.duration_s, scenario.step_s))
+        # Six chunks per thread balance the load (measured on the reference day with 2 threads:
+        # 0.255 s with four, 0.229 s with six, 0.232 s with eight); samples are independent, so
+        # the chunking changes nothing in the result.
+        per_chunk = max(1, min(_SAMPLES_PER_CHUNK, -(-n_t // (6 * n_threads))))
+        # Large constellations over many stations have ~10^5-10^6 links per sample: size the
+        # chunks from the busiest of a few probed samples (with a margin of two) so that memory
+        # stays bounded.
+        probe = np.unique(np.linspace(0, n_t - 1, min(n_t, _PROBE_SAMPLES)).astype(np.int64))
+        probe_offsets = candidate_links(
+            scenario, stations, t_all[probe], const, None if self.sun is None else self.sun[probe]
+        ).offsets
+        busiest = int(np.diff(probe_offsets).max())
+        self.per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
+        self.starts = range(0, n_t, self.per_chunk)
+        self.unit = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)[0]
+
+    def run(self, lo: int) -> tuple:
         """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``,
         the chunk's dark counts per station and its blocked rate."""
-        t_chunk = t_all[lo : lo + per_chunk]
-        sun_chunk = None if sun is None else sun[lo : lo + per_chunk]
-        links, figures = links_and_sky(scenario, stations, t_chunk, const, sun_chunk)
+        scenario, const, sun = self.scenario, self.const, self.sun
+        t_chunk = self.t_all[lo : lo + self.per_chunk]
+        sun_chunk = None if sun is None else sun[lo : lo + self.per_chunk]
+        links, figures = links_and_sky(scenario, self.stations, t_chunk, const, sun_chunk)
         offsets = links.offsets
         out = []
         # Schedule in batches of whole samples so that memory stays bounded.
@@ -293,35 +311,27 @@ def _simulate_day(scenario, stations, const, t_all, n_threads, progress) -> _Day
             b0 = b1
         t, s, a, b, r = (np.concatenate([o[i] for o in out]) for i in range(5))
         # fidelity of the scheduled links, from their geometry at their own samples
-        fid = _link_fidelity(scenario, stations, const, sun, t_all, t, s, a, b) if t.size else r
+        fid = (_link_fidelity(scenario, self.stations, const, sun, self.t_all, t, s, a, b)
+               if t.size else r)
         if sun is None:
             return t, s, a, b, r, fid, None, None
         sun_ecef = sky.sun_earth_fixed(sun_chunk, t_chunk, const.greenwich0_rad)
-        dark = sky.dark_counts(sun_ecef, unit, scenario.sun_max_elevation_deg)
+        dark = sky.dark_counts(sun_ecef, self.unit, scenario.sun_max_elevation_deg)
         blocked = sum(
             float(x.rate_epr_per_s[schedule_links(x, "global-greedy")].sum()) * sign
             for x, sign in ((figures.best_links, 1.0), (figures.best_dark_links, -1.0))
         )
         return t, s, a, b, r, fid, dark, blocked
 
-    starts = range(0, n_t, per_chunk)
-    chunk = run_chunk if progress is None else _reporting(run_chunk, per_chunk, n_t, progress)
-    if n_threads == 1 or len(starts) == 1:
-        parts = [chunk(lo) for lo in starts]
-    else:
-        # The compiled kernels release the GIL; map keeps the chunks in time order.
-        with ThreadPoolExecutor(max_workers=min(n_threads, len(starts))) as pool:
-            parts = list(pool.map(chunk, starts))
-    arrays = [np.concatenate([part[i] for part in parts]) for i in range(6)]
-    if sun is None:
-        return _Day(*arrays, None, None)
-    dark = np.sum([part[6] for part in parts], axis=0)
-    return _Day(*arrays, dark, float(sum(part[7] for part in parts)))
+    def samples_of(self, lo: int) -> int:
+        return min(self.per_chunk, self.t_all.shape[0] - lo)
 
-
-def _offset_progress(progress, done_before: int, total: int) -> Callable[[int, int], None]:
-    """``progress`` of one day's samples, reported as part of all the days' samples."""
-    return lambda done, _n: progress(done_before + done, total)
+    def day(self, parts: list[tuple]) -> _Day:
+        arrays = [np.concatenate([part[i] for part in parts]) for i in range(6)]
+        if self.sun is None:
+            return _Day(*arrays, None, None)
+        dark = np.sum([part[6] for part in parts], axis=0)
+        return _Day(*arrays, dark, float(sum(part[7] for part in parts)))
 
 
 def check_size(n_satellites: int, n_stations: int) -> None:
@@ -334,20 +344,24 @@ def check_size(n_satellites: int, n_stations: int) -> None:
         )
 
 
-def _reporting(run_chunk, per_chunk: int, n_t: int, progress) -> Callable:
-    """``run_chunk`` that then reports the samples done so far to ``progress``."""
+def _reporting(total: int, progress) -> Callable:
+    """A runner of ``(plan, lo)`` chunks that then reports the samples done so far to
+    ``progress`` (one call at a time), if given."""
+    if progress is None:
+        return lambda task: task[0].run(task[1])
     lock = threading.Lock()
     done = 0
 
-    def wrapped(lo: int) -> tuple:
+    def run(task) -> tuple:
         nonlocal done
-        out = run_chunk(lo)
+        plan, lo = task
+        out = plan.run(lo)
         with lock:
-            done += min(per_chunk, n_t - lo)
-            progress(done, n_t)
+            done += plan.samples_of(lo)
+            progress(done, total)
         return out
 
-    return wrapped
+    return run
 
 
 def _metrics(scenario, stations, days, n_t, start) -> SimulationResult:

@@ -21,8 +21,13 @@ import sys
 STARLINK = [[53.0, 22, 5.0 * k] for k in range(72)]
 LAND_1000 = {"stations": "random-land", "station_count": 1000}
 # name -> (scenario fields, hours simulated); times are scaled to one simulated day.
+SUNLESS = {"epoch": "none", "sky": "night-all-day"}  # the model before the sky (SPEC.md s.10)
 CASES = {
-    "reference (5x20, population, greedy-backoff)": ({}, 24),
+    "reference (5x20, population, greedy-backoff, night-only)": ({}, 24),
+    "reference, sunless (epoch none, night-all-day)": (SUNLESS, 24),
+    "reference, night-all-day at the epoch": ({"sky": "night-all-day"}, 24),
+    "reference, radiance": ({"sky": "radiance"}, 24),
+    "reference, seasons (4 days, night-only)": ({"epochs": "seasons"}, 24),
     "reference, one thread (QSATNET_THREADS=1)": ({"_threads": 1}, 24),
     "reference, global-greedy": ({"scheduler": "global-greedy"}, 24),
     "starlink 72x22 @53, population, greedy-backoff": ({"orbits": STARLINK}, 24),
@@ -72,7 +77,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="reference cases only")
     args = ap.parse_args()
-    cases = dict(list(CASES.items())[:2]) if args.quick else CASES
+    cases = dict(list(CASES.items())[:6]) if args.quick else CASES
     print("| case | runs | median s/day | min s/day | max s/day | peak RSS MB | rate EPR/s |")
     print("|---|---|---|---|---|---|---|")
     for name, (spec, hours) in cases.items():

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from qsatnet.errors import QsatnetError
 from qsatnet.runs.store import RunStore
-from qsatnet.scenario import Scenario
+from qsatnet.scenario import Scenario, stored_fields
 from qsatnet.search.space import Design
 
 
@@ -308,7 +308,8 @@ def export_design(store: RunStore, name: str) -> tuple[str, str | None]:
         raise QsatnetError(
             f"run '{name}' holds no feasible design yet; continue it, then export"
         )
-    stored = {k: v for k, v in info.config.get("scenario", {}).items() if k != "orbits"}
+    stored = {k: v for k, v in stored_fields(info.config.get("scenario", {})).items()
+              if k != "orbits"}
     known = set(Scenario.field_names())
     scenario = {k: v for k, v in stored.items() if k in known}
     foreign = {k: v for k, v in stored.items() if k not in known}

@@ -359,3 +359,37 @@ def test_cli_bad_sky_input_is_one_line_and_exit_2(tmp_path, args, match):
     assert len(lines) == 1 and lines[0].startswith("qsatnet: error:")
     assert match in lines[0]
     assert not any(tmp_path.iterdir())  # nothing was started
+
+
+def test_study_flags_reach_every_cell(tmp_path, monkeypatch):
+    import qsatnet.report
+    import qsatnet.study
+    from qsatnet.cli import main
+
+    seen = {}
+
+    def fake_study(out, config, **kwargs):
+        seen["config"] = config
+        return []
+
+    monkeypatch.setattr(qsatnet.study, "run_study", fake_study)
+    monkeypatch.setattr(qsatnet.report, "write_report", lambda out: type(
+        "Files", (), {"index_html": "x", "paths": []})())
+    assert main(["study", "--out", str(tmp_path), "--seasons", "--sky", "radiance",
+                 "--sun-max-elevation-deg", "-6", "--j2"]) == 0
+    assert seen["config"].scenario_overrides == {
+        "epochs": "seasons", "sky": "radiance", "sun_max_elevation_deg": -6.0, "j2": True}
+    # and run_study applies them to the scenario of every cell
+    monkeypatch.undo()
+    from qsatnet.study import StudyConfig, run_study
+
+    cfg = StudyConfig(stations=("population",), orbits=(1,), methods=("random",), budget=1,
+                      brute_force_step_deg=90.0,
+                      scenario_overrides={"sky": "night-all-day", "epoch": "2025-06-21T02:42Z"})
+    run_study(tmp_path / "s", cfg, scenario=Scenario(duration_s=1800.0, step_s=300.0))
+    with RunStore(tmp_path / "s" / "runs.sqlite", create=False) as store:
+        infos = store.runs()
+    assert len(infos) >= 3
+    for info in infos:
+        assert info.config["scenario"]["sky"] == "night-all-day"
+        assert info.config["scenario"]["epoch"] == "2025-06-21T02:42Z"

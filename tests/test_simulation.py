@@ -170,7 +170,7 @@ def _plain_day(sc, stations):
 
 @pytest.mark.parametrize(
     "sky_fields",
-    [{"epoch": "none", "sky": "night-all-day"}, {"epoch": "2025-09-22T18:19Z"},
+    [{"epoch": "none", "sky": "night-all-day"}, {"epoch": "2025-09-22T18:19Z", "step_s": 60.0},
      {"epoch": "2025-06-21T02:42Z"}],
     ids=["no-sun", "night-only-september", "night-only-june"],
 )

@@ -171,6 +171,42 @@ def test_blas_is_single_threaded_only_inside_the_gp_scope():
         assert blas_threads() == outside
 
 
+def test_threads_take_the_gp_scope_one_at_a_time_each_with_one_blas_thread():
+    # A study drives optimisers in threads: each fit must see one BLAS thread whatever the
+    # others do (else the same seed would not give the same run).
+    import threading
+
+    from threadpoolctl import threadpool_info
+
+    from qsatnet.search.gp import single_blas_thread
+
+    def blas_threads():
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    inside, seen, overlap = [0], [], []
+    lock = threading.Lock()
+
+    def fit():
+        for _ in range(20):
+            with single_blas_thread():
+                with lock:
+                    inside[0] += 1
+                    overlap.append(inside[0])
+                seen.append(blas_threads())
+                with lock:
+                    inside[0] -= 1
+
+    outside = blas_threads()
+    workers = [threading.Thread(target=fit) for _ in range(3)]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join(30)
+    assert len(seen) == 60 and all(s == {1} for s in seen)
+    assert max(overlap) == 1  # never two threads in the scope at once
+    assert blas_threads() == outside
+
+
 def test_import_qsatnet_leaves_the_blas_environment_alone():
     import os
     import subprocess

@@ -377,17 +377,12 @@ def _cmd_optimize(args) -> int:
 
 
 def _cmd_baseline(args) -> int:
-    from qsatnet.runs.driver import baseline
+    from qsatnet.runs.driver import baseline, check_baseline
 
     scenario = scenario_from_args(args)
+    check_baseline(args.kind, args.orbits)  # before the store is opened
     if args.kind == "equispaced" and args.orbits is None:
         raise QsatnetError("baseline equispaced needs --orbits D, e.g. --orbits 3")
-    if args.kind == "brute-force" and args.orbits not in (None, 1):
-        raise QsatnetError(
-            f"baseline brute-force sweeps one plane, so --orbits {args.orbits} does not apply; "
-            "drop --orbits (or give --orbits 1), or use baseline equispaced "
-            f"--orbits {args.orbits} or optimize --orbits {args.orbits}"
-        )
     if args.kind == "equispaced" and not 1 <= args.orbits <= scenario.n_satellites:
         raise QsatnetError(
             f"--orbits {args.orbits} is outside [1, {scenario.n_satellites}] (one plane at least, "

@@ -74,7 +74,8 @@ FULL_DAY_S = 86400.0
 _RATE_LABEL = "best rate (EPR pairs/s)"
 # Fields every scenario line names; any other field is named where it differs from the default.
 _SCENARIO_HEADLINE = (
-    "stations", "duration_s", "step_s", "altitude_km", "min_elevation_deg", "scheduler",
+    "stations", "duration_s", "step_s", "altitude_km", "min_elevation_deg", "scheduler", "sky",
+    "epoch", "epochs",
 )
 
 
@@ -323,6 +324,7 @@ def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
         f"{n_sat} satellites",
         f"min elevation {sc['min_elevation_deg']:g} deg",
         f"scheduler {sc['scheduler']}",
+        _sky_text(sc),
     ]
     default = _default_scenario()
     others = [
@@ -334,6 +336,16 @@ def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
     if others:
         text += "; " + ", ".join(others)
     return f"{text}; station list sha256 {r.stations_sha256[:12]}"
+
+
+def _sky_text(sc: dict) -> str:
+    """The sky and the day(s) of a stored scenario, e.g. ``sky night-only, epoch 2025-...Z``."""
+    epochs = list(sc.get("epochs") or [])
+    if len(epochs) > 1:
+        days = f"mean of {len(epochs)} days from {epochs[0]}"
+    else:
+        days = "no date" if sc.get("epoch") == "none" else f"epoch {sc.get('epoch')}"
+    return f"sky {sc.get('sky')}, {days}"
 
 
 # --- figure data ----------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from qsatnet.errors import QsatnetError
+from qsatnet.errors import QsatnetError, shorten
 from qsatnet.runs.executors import SerialExecutor
 from qsatnet.runs.store import RunStore
 from qsatnet.scenario import MAX_BUDGET, Scenario, stored_fields
@@ -46,11 +46,6 @@ MAX_INT = 2**63
 
 def _whole(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 @dataclass(frozen=True)
@@ -82,11 +77,11 @@ class OptimizeConfig:
             raise QsatnetError(f"unknown method '{self.method}'; use one of {', '.join(METHODS)}")
         if not _whole(self.budget) or not 1 <= self.budget <= MAX_BUDGET:
             raise QsatnetError(
-                f"--budget {_short(self.budget)} must be a whole number in [1, {MAX_BUDGET}] "
+                f"--budget {shorten(self.budget)} must be a whole number in [1, {MAX_BUDGET}] "
                 "(the limit of iterations per run)"
             )
         if not _whole(self.seed) or not 0 <= self.seed < MAX_INT:
-            raise QsatnetError(f"--seed {_short(self.seed)} must be a whole number in [0, 2^63)")
+            raise QsatnetError(f"--seed {shorten(self.seed)} must be a whole number in [0, 2^63)")
         if not _whole(self.batch_size) or self.batch_size < 1:
             raise QsatnetError(f"batch size {self.batch_size} must be >= 1")
         if not self.penalty < 0:
@@ -304,6 +299,22 @@ def optimize(
         store.release_run(name)
 
 
+def check_baseline(kind: str, n_planes: int | None) -> None:
+    """Refuse an unknown baseline, or a D that brute force (one plane) does not have.
+
+    Raises:
+        QsatnetError: naming the kind or ``--orbits`` and the remedy.
+    """
+    if kind not in BASELINES:
+        raise QsatnetError(f"unknown baseline '{kind}'; use one of {', '.join(BASELINES)}")
+    if kind == "brute-force" and n_planes not in (None, 1):
+        raise QsatnetError(
+            f"baseline brute-force sweeps one plane, so --orbits {shorten(n_planes)} does not "
+            "apply; drop --orbits (or give --orbits 1), or use baseline equispaced "
+            f"--orbits {shorten(n_planes)} or optimize --orbits {shorten(n_planes)}"
+        )
+
+
 def baseline(
     scenario: Scenario,
     kind: str,
@@ -331,20 +342,14 @@ def baseline(
     stations = stations if stations is not None else scenario_stations(scenario)
     executor = executor or SerialExecutor()
     n_total = scenario.n_satellites
-    if kind not in BASELINES:
-        raise QsatnetError(f"unknown baseline '{kind}'; use one of {', '.join(BASELINES)}")
-    if kind == "brute-force" and n_planes not in (None, 1):
-        raise QsatnetError(
-            f"baseline brute-force is a one-plane sweep (D = 1), not --orbits {_short(n_planes)}; "
-            f"drop --orbits, or run 'qsatnet baseline equispaced --orbits {_short(n_planes)}'"
-        )
+    check_baseline(kind, n_planes)
     trials = baseline_trials(kind, 1 if n_planes is None else n_planes, n_total, step_deg)
     if kind == REFERENCE:
         fixed = len(trials[0][1].counts)
         if n_planes not in (None, 1, fixed):
             raise QsatnetError(
                 f"baseline reference is the {fixed}-plane reference design (D = {fixed}), not "
-                f"--orbits {_short(n_planes)}; drop --orbits"
+                f"--orbits {shorten(n_planes)}; drop --orbits"
             )
     if kind == "equispaced":
         n_planes = 1 if n_planes is None else n_planes

@@ -15,22 +15,18 @@ References:
 
 from __future__ import annotations
 
-import functools
+import contextlib
+import threading
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, lapack, solve_triangular
 from scipy.optimize import minimize
-from threadpoolctl import ThreadpoolController
+from threadpoolctl import threadpool_limits
 
 SQRT5 = np.sqrt(5.0)
 
 
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    # Built once: inspecting the loaded libraries takes ~9 ms, a limit through it ~0.4 ms.
-    return ThreadpoolController()
-
-
+@contextlib.contextmanager
 def single_blas_thread():
     """Context manager: BLAS on one thread while the GP is fitted or asked.
 
@@ -38,8 +34,21 @@ def single_blas_thread():
     the simulator's threads and worker processes: a 30-step BO run was 20x slower with two BLAS
     threads on a busy 2-core machine. Scoped here rather than set for the whole process, so the
     rest of a program keeps its own BLAS settings.
+
+    A study drives several optimisers in threads at once, and a BLAS thread limit set by one
+    thread and lifted by another does not reliably hold for both (measured with OpenBLAS: the
+    limit was lost under the other thread's fit, whose sums then depend on the timing, and the
+    same seed gave another run). So one thread at a time holds the scope: it sets the limit,
+    fits or asks, and lifts the limit itself. The GP's work is milliseconds against a
+    simulation's hundreds, so the wait costs nothing measurable.
     """
-    return _blas_controller().limit(limits=1, user_api="blas")
+    with _gp_lock, threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+# Held by the thread inside :func:`single_blas_thread` (reentrant: an ask may fit).
+_gp_lock = threading.RLock()
+
 LOG_2PI = np.log(2.0 * np.pi)
 
 # Bounds for unit-cube inputs and standardised targets. Lengthscales above ~10 make a dimension

@@ -6,3 +6,11 @@ import os
 
 for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
+
+# A shell starts a background job with SIGINT ignored, and children inherit that: the tests that
+# press Ctrl-C on a qsatnet process would then see it ignored. Catching SIGINT here (Python's own
+# handler) makes every child start with the default disposition, as under a terminal.
+import signal  # noqa: E402
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)

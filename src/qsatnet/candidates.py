@@ -182,6 +182,12 @@ class RadianceModel:
     succ3: np.ndarray
     phi3: np.ndarray
 
+    def p_dark(self, sun_elevation_sine: np.ndarray) -> np.ndarray:
+        """P_d of stations whose Sun elevation has these sines (:func:`sky.dark_click_probabilities`)."""
+        return sky.dark_click_probabilities(
+            np.arcsin(np.clip(sun_elevation_sine, -1.0, 1.0)), self.p_dark_night, self.p_dark_day
+        )
+
 
 def radiance_model(scenario: Scenario) -> RadianceModel:
     """The scenario's :class:`RadianceModel` (cached like :func:`source_model`)."""
@@ -255,6 +261,14 @@ def _horner(row, y):
 
 
 @numba.njit(cache=True, nogil=True)
+def _in_dark(rows3, y, p):
+    """(1 - p)^2 sum_d p^d sum_k rows3[d, k] y^k: a table of
+    :func:`qsatnet.source.dark_polynomials`, its station's powers folded, at P_d = p."""
+    w = (1.0 - p) * (1.0 - p)
+    return w * (_horner(rows3[0], y) + p * (_horner(rows3[1], y) + p * _horner(rows3[2], y)))
+
+
+@numba.njit(cache=True, nogil=True)
 def _pair_count(starts):
     total = 0
     for q in range(starts.shape[0] - 1):
@@ -264,14 +278,16 @@ def _pair_count(starts):
 
 
 @numba.njit(cache=True, nogil=True)
+def _link_arrays(total):
+    """Room for ``total`` links: (sample, satellite, station a, station b, rate)."""
+    return (np.empty(total, np.int32), np.empty(total, np.int32), np.empty(total, np.int32),
+            np.empty(total, np.int32), np.empty(total, np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
 def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, min_fid):
     # Two passes (count, then fill) over the (sample, satellite) groups of visible stations.
-    total = _pair_count(starts)
-    lt = np.empty(total, np.int32)
-    ls = np.empty(total, np.int32)
-    la = np.empty(total, np.int32)
-    lb = np.empty(total, np.int32)
-    lr = np.empty(total, np.float64)
+    lt, ls, la, lb, lr = _link_arrays(_pair_count(starts))
     k = 0
     row_s = np.empty(succ.shape[1])
     row_f = np.empty(phi.shape[1])
@@ -309,12 +325,7 @@ def _build_links_radiance(starts, triples, eta, p_dark, night, dark3, p_night, l
     succ, phi = night
     succ3, phi3 = dark3
     rep_hz, min_rate, min_fid = limits
-    total = _pair_count(starts)
-    lt = np.empty(total, np.int32)
-    ls = np.empty(total, np.int32)
-    la = np.empty(total, np.int32)
-    lb = np.empty(total, np.int32)
-    lr = np.empty(total, np.float64)
+    lt, ls, la, lb, lr = _link_arrays(_pair_count(starts))
     k = 0
     row_s = np.empty(succ.shape[1])
     row_f = np.empty(phi.shape[1])
@@ -330,20 +341,18 @@ def _build_links_radiance(starts, triples, eta, p_dark, night, dark3, p_night, l
                 _collapse(phi3[d], eta[i], rows3_f[d])
             for j in range(i + 1, hi):
                 p = max(p_dark[i], p_dark[j])
-                if p == p_night:
+                night_link = p == p_night
+                if night_link:
                     succ_p = _horner(row_s, eta[j])
-                    overlap = _horner(row_f, eta[j]) if min_fid > 0.0 else 0.0
                 else:
-                    w = (1.0 - p) * (1.0 - p)
-                    succ_p = w * (_horner(rows3_s[0], eta[j]) + p * (
-                        _horner(rows3_s[1], eta[j]) + p * _horner(rows3_s[2], eta[j])))
-                    overlap = w * (_horner(rows3_f[0], eta[j]) + p * (
-                        _horner(rows3_f[1], eta[j]) + p * _horner(rows3_f[2], eta[j])))
+                    succ_p = _in_dark(rows3_s, eta[j], p)
                 r = rep_hz * succ_p
                 if r < min_rate:
                     continue
-                if min_fid > 0.0 and overlap < min_fid * succ_p:
-                    continue
+                if min_fid > 0.0:
+                    overlap = _horner(row_f, eta[j]) if night_link else _in_dark(rows3_f, eta[j], p)
+                    if overlap < min_fid * succ_p:
+                        continue
                 lt[k] = t_idx[i]
                 ls[k] = s_idx[i]
                 la[k] = g_idx[i]
@@ -397,6 +406,7 @@ class SkyFigures:
             highest elevation (its best link, since a link's rate grows with both
             transmissivities), rated at the night background.
         best_dark_links: every satellite's best link between dark stations, alike.
+        dark_counts: ``(n_stations,)`` the samples at which each station is dark.
 
     The rate a schedule carries on the first less what it carries on the second estimates what
     daylight takes from the network (:attr:`qsatnet.SimulationResult.rate_lost_to_daylight_epr_per_s`).
@@ -404,6 +414,7 @@ class SkyFigures:
 
     best_links: CandidateLinks
     best_dark_links: CandidateLinks
+    dark_counts: np.ndarray
 
 
 def candidate_links(
@@ -450,16 +461,17 @@ def links_and_sky(
             sine = (sun_ecef @ unit.T)[t_idx, g_idx]
         else:  # a few visible stations among many: only those
             sine = np.einsum("ij,ij->i", sun_ecef[t_idx], unit[g_idx])
-        dark = sine <= np.sin(np.radians(scenario.sun_max_elevation_deg))
-        figures = _sky_figures(scenario, const, model, (t_idx, s_idx, g_idx), p, dark,
-                               radius[g_idx], (t_s.shape[0], len(stations)))
+        dark = sky.dark_mask(sine, scenario.sun_max_elevation_deg)
+        figures = SkyFigures(
+            *_best_links(scenario, const, model, (t_idx, s_idx, g_idx), p, dark, radius[g_idx],
+                         (t_s.shape[0], len(stations))),
+            sky.dark_counts(sun_ecef, unit, scenario.sun_max_elevation_deg),
+        )
         if scenario.sky == "night-only":
             t_idx, s_idx, g_idx, p = t_idx[dark], s_idx[dark], g_idx[dark], p[dark]
         elif scenario.sky == "radiance":
             rad = radiance_model(scenario)
-            p_dark = sky.dark_click_probabilities(
-                np.arcsin(np.clip(sine, -1.0, 1.0)), rad.p_dark_night, rad.p_dark_day
-            )
+            p_dark = rad.p_dark(sine)
     elev, slant = elevation_and_range(p, const.semi_major_axis_km, radius[g_idx])
     eta = link.transmissivity(elev, slant, scenario)
     starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
@@ -479,8 +491,9 @@ def links_and_sky(
     return links, figures
 
 
-def _sky_figures(scenario, const, model, triples, p_km, dark, station_radius, sizes) -> SkyFigures:
-    """The :class:`SkyFigures` of the visible triples; ``sizes`` is ``(n_samples, n_stations)``."""
+def _best_links(scenario, const, model, triples, p_km, dark, station_radius, sizes) -> list:
+    """:attr:`SkyFigures.best_links` and :attr:`SkyFigures.best_dark_links` of the visible
+    triples; ``sizes`` is ``(n_samples, n_stations)``."""
     t_idx, s_idx, g_idx = triples
     n_t, n_sta = sizes
     starts = _group_starts(t_idx, s_idx) if t_idx.size else np.zeros(1, np.int64)
@@ -499,4 +512,4 @@ def _sky_figures(scenario, const, model, triples, p_km, dark, station_radius, si
         offsets = np.searchsorted(t_idx[i], np.arange(n_t + 1)).astype(np.int64)
         a, b = np.minimum(g_idx[i], g_idx[j]), np.maximum(g_idx[i], g_idx[j])
         out.append(CandidateLinks(offsets, s_idx[i], a, b, r, const.n_satellites, n_sta))
-    return SkyFigures(*out)
+    return out

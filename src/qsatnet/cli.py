@@ -230,6 +230,7 @@ def _sample_bar():
 
 def _cmd_simulate(args) -> int:
     from qsatnet.simulation import check_size, scenario_stations, simulate
+    from qsatnet.sky import days_text
 
     scenario = scenario_from_args(args)
     check_size(scenario.n_satellites, len(scenario_stations(scenario)))
@@ -243,7 +244,7 @@ def _cmd_simulate(args) -> int:
         print(
             f"{s['satellites']} satellites, {s['stations']} stations, {s['samples']} samples, "
             f"scheduler {s['scheduler']}\n"
-            f"  sky           {_sky_line(result)}\n"
+            f"  sky           {days_text(result.sky, result.epochs)}\n"
             f"  rate          {s['rate_epr_per_s']:.1f} EPR pairs/s ({_average_of(scenario)})\n"
             + "".join(f"    {e}  {r:.1f}\n" for e, r in zip(s["epochs"], s["rates_by_epoch"])
                       if len(s["epochs"]) > 1)
@@ -258,12 +259,6 @@ def _cmd_simulate(args) -> int:
             print("  note: the radiance sky counts daylight noise coincidences (F ~ 0.25-0.5) as "
                   "pairs; set min_fidelity to keep them out", file=sys.stderr)
     return 0
-
-
-def _sky_line(result) -> str:
-    epochs = result.epochs
-    when = f"epoch {epochs[0]}" if len(epochs) == 1 else f"mean of {len(epochs)} epochs"
-    return f"{result.sky}, {when}"
 
 
 def _daylight_lines(s: dict) -> str:

@@ -50,6 +50,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from qsatnet import constants as C
+from qsatnet import sky
 from qsatnet.errors import QsatnetError
 from qsatnet.orbits import Constellation
 from qsatnet.runs.history import Iteration, load_iterations
@@ -324,7 +325,7 @@ def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
         f"{n_sat} satellites",
         f"min elevation {sc['min_elevation_deg']:g} deg",
         f"scheduler {sc['scheduler']}",
-        _sky_text(sc),
+        "sky " + sky.days_text(sc.get("sky"), sc.get("epochs") or [sc.get("epoch")]),
     ]
     default = _default_scenario()
     others = [
@@ -336,16 +337,6 @@ def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
     if others:
         text += "; " + ", ".join(others)
     return f"{text}; station list sha256 {r.stations_sha256[:12]}"
-
-
-def _sky_text(sc: dict) -> str:
-    """The sky and the day(s) of a stored scenario, e.g. ``sky night-only, epoch 2025-...Z``."""
-    epochs = list(sc.get("epochs") or [])
-    if len(epochs) > 1:
-        days = f"mean of {len(epochs)} days from {epochs[0]}"
-    else:
-        days = "no date" if sc.get("epoch") == "none" else f"epoch {sc.get('epoch')}"
-    return f"sky {sc.get('sky')}, {days}"
 
 
 # --- figure data ----------------------------------------------------------------------------------

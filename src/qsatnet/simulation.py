@@ -266,7 +266,7 @@ class _DayPlan:
         self.scenario, self.stations, self.const, self.t_all = scenario, stations, const, t_all
         n_t = t_all.shape[0]
         self.sun = (None if scenario.epoch == "none"
-                    else sky.sun_over_samples(scenario.epoch, scenario.duration_s, scenario.step_s))
+                    else sky.sun_over_samples(scenario.epoch, n_t, scenario.step_s))
         # Six chunks per thread balance the load (measured on the reference day with 2 threads:
         # 0.255 s with four, 0.229 s with six, 0.232 s with eight); samples are independent, so
         # the chunking changes nothing in the result.
@@ -281,7 +281,6 @@ class _DayPlan:
         busiest = int(np.diff(probe_offsets).max())
         self.per_chunk = max(1, min(per_chunk, _MAX_LINKS_PER_CHUNK // max(1, 2 * busiest)))
         self.starts = range(0, n_t, self.per_chunk)
-        self.unit = station_ecef_km(stations.lat_deg, stations.lon_deg, stations.altitude_m)[0]
 
     def run(self, lo: int) -> tuple:
         """Scheduled ``(t, sat, a, b, rate, fidelity)`` of the samples ``lo:lo + per_chunk``,
@@ -313,15 +312,13 @@ class _DayPlan:
         # fidelity of the scheduled links, from their geometry at their own samples
         fid = (_link_fidelity(scenario, self.stations, const, sun, self.t_all, t, s, a, b)
                if t.size else r)
-        if sun is None:
+        if figures is None:
             return t, s, a, b, r, fid, None, None
-        sun_ecef = sky.sun_earth_fixed(sun_chunk, t_chunk, const.greenwich0_rad)
-        dark = sky.dark_counts(sun_ecef, self.unit, scenario.sun_max_elevation_deg)
         blocked = sum(
             float(x.rate_epr_per_s[schedule_links(x, "global-greedy")].sum()) * sign
             for x, sign in ((figures.best_links, 1.0), (figures.best_dark_links, -1.0))
         )
-        return t, s, a, b, r, fid, dark, blocked
+        return t, s, a, b, r, fid, figures.dark_counts, blocked
 
     def samples_of(self, lo: int) -> int:
         return min(self.per_chunk, self.t_all.shape[0] - lo)
@@ -370,10 +367,9 @@ def _metrics(scenario, stations, days, n_t, start) -> SimulationResult:
     n_days = len(days)
     n_total = n_days * n_t
     # Day k's samples are numbered k (n_t + 1) + t: no two days' samples are consecutive.
-    t = np.concatenate([d.t + k * (n_t + 1) for k, d in enumerate(days)]) if n_days > 1 else days[0].t
+    t = np.concatenate([d.t + k * (n_t + 1) for k, d in enumerate(days)])
     s, a, b, r, fid = (
-        np.concatenate([getattr(d, f) for d in days]) if n_days > 1 else getattr(days[0], f)
-        for f in ("sat", "a", "b", "rate", "fidelity")
+        np.concatenate([getattr(d, f) for d in days]) for f in ("sat", "a", "b", "rate", "fidelity")
     )
     total = float(r.sum())
     mean_fid = float(np.sum(r * fid) / total) if r.size else float("nan")
@@ -428,13 +424,7 @@ def _link_fidelity(scenario, stations, const, sun, t_all, t, s, a, b) -> np.ndar
         return source.evaluate_pair(model.succ, model.phi, etas[0], etas[1])[1]
     rad = radiance_model(scenario)
     sun_ecef = sky.sun_earth_fixed(sun[t], t_s, const.greenwich0_rad)
-    p_dark = np.maximum(*(
-        sky.dark_click_probabilities(
-            np.arcsin(np.clip(np.einsum("ij,ij->i", sun_ecef, unit[g]), -1.0, 1.0)),
-            rad.p_dark_night, rad.p_dark_day,
-        )
-        for g in (a, b)
-    ))
+    p_dark = np.maximum(*(rad.p_dark(np.einsum("ij,ij->i", sun_ecef, unit[g])) for g in (a, b)))
     night = p_dark == rad.p_dark_night
     fid = np.empty(t.shape[0])
     fid[night] = source.evaluate_pair(model.succ, model.phi, etas[0][night], etas[1][night])[1]

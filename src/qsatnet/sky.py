@@ -125,6 +125,16 @@ def format_epoch(epoch: datetime) -> str:
     return text + "Z"
 
 
+def days_text(sky: str, epochs) -> str:
+    """The sky and the day(s) in words, for reports and the terminal: ``night-only, epoch
+    2025-03-20T09:01Z``, ``night-only, mean of 4 days from 2025-03-20T09:01Z`` or
+    ``night-all-day, no date``; ``epochs`` are the days' epoch texts."""
+    epochs = list(epochs)
+    if len(epochs) > 1:
+        return f"{sky}, mean of {len(epochs)} days from {epochs[0]}"
+    return f"{sky}, no date" if epochs[0] == "none" else f"{sky}, epoch {epochs[0]}"
+
+
 def check_epoch_in_range(epoch: datetime, duration_s: float = 0.0, text: str | None = None) -> None:
     """Refuse an epoch (or a run of ``duration_s`` from it) that leaves DE421's range.
 
@@ -246,11 +256,11 @@ def greenwich_angle_of(epoch_text: str) -> float:
 
 
 @functools.lru_cache(maxsize=16)
-def sun_over_samples(epoch_text: str, duration_s: float, step_s: float) -> np.ndarray:
-    """:func:`sun_direction` at the samples t = 0, step, ... < duration of an epoch, cached
-    (read-only ``(n_samples, 3)``): every simulation of an optimiser's run shares it."""
-    n = int(np.ceil(duration_s / step_s - 1e-9))
-    out = sun_direction(parse_epoch(epoch_text), np.arange(n) * step_s)
+def sun_over_samples(epoch_text: str, n_samples: int, step_s: float) -> np.ndarray:
+    """:func:`sun_direction` at the samples t = 0, step, ... (``n_samples`` of them, as
+    :func:`qsatnet.orbits.time_grid_s` makes) of an epoch, cached (read-only
+    ``(n_samples, 3)``): every simulation of an optimiser's run shares it."""
+    out = sun_direction(parse_epoch(epoch_text), np.arange(n_samples) * step_s)
     out.flags.writeable = False
     return out
 

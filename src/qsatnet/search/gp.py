@@ -254,7 +254,9 @@ class GPPosterior:
             kmat = matern52(self.x, self.x, self.lengthscales, self.signal_var)
             kmat[np.diag_indices_from(kmat)] += self.noise_var
             chol = cholesky(kmat, lower=True, check_finite=False)
-        self.chol = chol
+        # LAPACK works on column-major arrays: a row-major factor would be copied (8 MB at
+        # n = 1000) by every solve against it, the acquisition polish's cost. Same values.
+        self.chol = np.asfortranarray(chol)
         self.alpha = cho_solve((chol, True), self.y, check_finite=False)
 
     def append(self, x_new: np.ndarray, y_new: np.ndarray) -> GPPosterior:
@@ -276,7 +278,7 @@ class GPPosterior:
         l21t = solve_triangular(self.chol, k_cross, lower=True, check_finite=False)
         schur = matern52(x_new, x_new, self.lengthscales, self.signal_var) - l21t.T @ l21t
         schur[np.diag_indices_from(schur)] += self.noise_var
-        chol = np.zeros((n + m, n + m))
+        chol = np.zeros((n + m, n + m), order="F")
         chol[:n, :n] = self.chol
         chol[n:, :n] = l21t.T
         chol[n:, n:] = cholesky(schur, lower=True, check_finite=False)

@@ -257,7 +257,7 @@ def test_best_so_far_is_monotone_and_ends_at_best(results):
 
 
 # --- figure data ------------------------------------------------------------------------------------
-def test_rate_by_method_best_mean_min_max(study, results):
+def test_rate_by_method_median_min_max(study, results):
     _, rows_by_run, _ = study
     charts = report.rate_by_method(results[0])
     assert sorted(charts) == list(SETS)
@@ -266,30 +266,35 @@ def test_rate_by_method_best_mean_min_max(study, results):
         assert chart.xlabel == "orbital planes D" and "EPR pairs/s" in chart.ylabel
         assert stations in chart.title
         labels = [s.label for s in chart.series]
-        assert labels == ["bo-lcb", "ga", "equispaced (baseline)", "brute-force (baseline)"]
-        for s in chart.series[:2]:
+        assert labels == ["bo-lcb (median of 2 seeds, range min-max)",
+                          "ga (median of 2 seeds, range min-max)",
+                          "equispaced (baseline)", "brute-force (baseline)"]
+        assert chart.caption.startswith("bar: median of the seeds, whiskers: range min-max")
+        for s, method in zip(chart.series[:2], METHODS):
             for g, d in enumerate(ORBITS):
                 bests = [
-                    _best(rows_by_run[f"{s.label}-D{d}-{stations}-seed{seed}"]) for seed in SEEDS
+                    _best(rows_by_run[f"{method}-D{d}-{stations}-seed{seed}"]) for seed in SEEDS
                 ]
-                assert s.values[g] == max(bests)
-                assert_allclose(s.mean[g], np.mean(bests), rtol=1e-12)
+                assert_allclose(s.values[g], np.median(bests), rtol=1e-12)
                 assert (s.low[g], s.high[g]) == (min(bests), max(bests))
+                assert sorted(s.points[g]) == sorted(bests)
         equi, brute = chart.series[2], chart.series[3]
         assert equi.values == [None, 7.0]
+        # One run per bar: no whisker.
+        assert equi.low == [None, None] and equi.high == [None, None]
         assert brute.values[1] is None
         assert brute.values[0] == _best(rows_by_run[f"brute-force-{stations}"])
 
 
-def test_convergence_lines_mean_and_band(study, results):
+def test_convergence_lines_median_and_band(study, results):
     charts = report.convergence(results[0])
     assert sorted(charts) == sorted((d, s) for d in ORBITS for s in SETS)
     chart = charts[(2, "population")]
     assert chart.xlabel == "simulator calls" and "best-so-far" in chart.ylabel
     assert "D = 2" in chart.title and "population" in chart.title
     assert [line.label for line in chart.lines] == [
-        "bo-lcb (mean of 2 seeds)",
-        "ga (mean of 2 seeds)",
+        "bo-lcb (median of 2 seeds, range min-max)",
+        "ga (median of 2 seeds, range min-max)",
     ]
     assert chart.references == [("equispaced (baseline)", 7.0)]
     by_run = {r.name: r.best_so_far_epr_per_s for r in results[0]}
@@ -299,7 +304,7 @@ def test_convergence_lines_mean_and_band(study, results):
     assert ga.x == list(range(1, n + 1))
     # The shorter run holds its final best after its last call.
     pad = [c + [c[-1]] * (n - len(c)) for c in (HAND_BEST_SO_FAR, other)]
-    assert_allclose(ga.y, np.mean(pad, axis=0), rtol=1e-12)
+    assert_allclose(ga.y, np.median(pad, axis=0), rtol=1e-12)
     assert_allclose(ga.low, np.min(pad, axis=0), rtol=0)
     assert_allclose(ga.high, np.max(pad, axis=0), rtol=0)
     for line in chart.lines:
@@ -310,13 +315,16 @@ def test_convergence_single_seed_has_no_band(results):
     one = [r for r in results[0] if r.seed == 0]
     line = report.convergence(one)[(1, "population")].lines[0]
     assert line.label == "bo-lcb (1 seed)" and line.low is None and line.high is None
+    assert report.convergence(one)[(1, "population")].caption == ""
 
 
 def test_five_orbit_comparison_falls_back_to_largest_d(results):
     chart = report.five_orbit_comparison(results[0])
     assert chart.groups == list(SETS)
     assert "D = 2" in chart.title and "no D = 5" in chart.title
-    assert [s.label for s in chart.series] == ["bo-lcb", "ga", "equispaced (baseline)"]
+    assert [s.label for s in chart.series] == [
+        "bo-lcb (median of 2 seeds, range min-max)", "ga (median of 2 seeds, range min-max)",
+        "equispaced (baseline)"]
     assert chart.series[2].values == [7.0, 7.0]
 
 
@@ -331,12 +339,13 @@ def test_first_call_of_best(results):
     charts = report.first_call_of_best(results[0])
     chart = charts["population"]
     assert chart.groups == ["D = 1", "D = 2"] and chart.ylabel == "first call of the final best"
-    ga = next(s for s in chart.series if s.label == "ga")
+    ga = next(s for s in chart.series if s.label.startswith("ga "))
     calls = {r.name: r.first_call_of_best for r in results[0]}
     pair = [calls[HAND_RUN], calls["ga-D2-population-seed1"]]
     assert 3 in ga.points[1] and sorted(ga.points[1]) == sorted(pair)
-    assert ga.values[1] == np.mean(pair) and (ga.low[1], ga.high[1]) == (min(pair), max(pair))
-    assert all(s.label in METHODS for s in chart.series)
+    assert ga.values[1] == np.median(pair) and (ga.low[1], ga.high[1]) == (min(pair), max(pair))
+    assert [s.label for s in chart.series] == [
+        f"{m} (median of 2 seeds, range min-max)" for m in METHODS]
 
 
 def test_station_maps(study):
@@ -541,7 +550,8 @@ def test_runs_of_different_scenarios_are_never_ranked_together(mixed):
     assert sorted(charts) == sorted(recs)
     for g, chart in charts.items():
         (ga,) = chart.series
-        assert ga.values == [max(r.best_rate_epr_per_s for r in results if r.group == g)]
+        bests = [r.best_rate_epr_per_s for r in results if r.group == g]
+        assert ga.values == [float(np.median(bests))]
 
 
 def test_only_a_full_day_is_called_day_average(mixed):
@@ -694,7 +704,8 @@ def test_recommended_section_opens_both_pages(tmp_path):
     files = report.write_report(tmp_path)
     md = files.report_md.read_text(encoding="utf-8")
     page = files.index_html.read_text(encoding="utf-8")
-    assert md.splitlines()[4] == "## Recommended constellation"
+    first_section = next(ln for ln in md.splitlines() if ln.startswith("## "))
+    assert first_section == "## Recommended constellation"
     assert page.index("<h2>Recommended constellation</h2>") < page.index("<img")
     for text in (md, page):
         assert "+150.0% over the reference design" in text and "one seed only" in text

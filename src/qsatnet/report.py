@@ -24,6 +24,10 @@ who found it, and the caveats that apply. Then, per group (SPEC.md s.9):
 
 and across groups, the 5-orbit comparison of methods (:func:`five_orbit_comparison`).
 
+Seeds: a figure over seeds draws their spread, never a mean: bars (and curves, call by call) at
+the median of N seeds, whiskers (bands) at the range min-max, a dot per seed; the legend says
+"median of N seeds, range min-max". One seed draws no whisker or band.
+
 Objectives: a run maximises the rate unless it stored another objective (``jain``, ``key``, ...;
 runs stored before there was a choice maximised the rate), or it searched a front of two or
 three figures (``nsga2``, ``parego``). The run tables name each run's objective, and the text
@@ -432,16 +436,16 @@ class BarSeries:
     """One legend entry of a grouped bar chart; every list has one entry per group (None = absent).
 
     Attributes:
-        label: legend label.
-        values: bar heights.
-        mean: a marker drawn over the bar with whiskers ``low``..``high`` (None: whiskers on the bar).
-        low, high: whisker ends (the min and max across seeds), None for no whisker.
-        points: per-seed values drawn as dots.
+        label: legend label, saying what the bars are the median of
+            (:func:`spread_label`).
+        values: bar heights: the median across seeds.
+        low, high: whisker ends, the min and max across seeds; None for no whisker (a group
+            of one seed, or a series without whiskers).
+        points: per-seed values, drawn as dots where a group holds more than one.
     """
 
     label: str
     values: list[float | None]
-    mean: list[float | None] | None = None
     low: list[float | None] | None = None
     high: list[float | None] | None = None
     points: list[list[float]] | None = None
@@ -449,8 +453,9 @@ class BarSeries:
 
 @dataclass(frozen=True)
 class BarChart:
-    """A grouped bar chart: ``groups`` on the x axis, one bar per series in each group; ``note``
-    is a caveat printed on the figure under its title."""
+    """A grouped bar chart: ``groups`` on the x axis, one bar per series in each group;
+    ``caption`` says what bars, whiskers and dots are, ``note`` is a caveat; both are printed
+    on the figure under its title."""
 
     title: str
     xlabel: str
@@ -458,6 +463,7 @@ class BarChart:
     groups: list[str]
     series: list[BarSeries]
     note: str = ""
+    caption: str = ""
 
 
 @dataclass(frozen=True)
@@ -473,13 +479,15 @@ class Line:
 
 @dataclass(frozen=True)
 class LineChart:
-    """Lines with min-max bands, plus horizontal reference levels ``[(label, value), ...]``."""
+    """Lines with min-max bands, plus horizontal reference levels ``[(label, value), ...]``;
+    ``caption`` says what line and band are, printed under the title."""
 
     title: str
     xlabel: str
     ylabel: str
     lines: list[Line]
     references: list[tuple[str, float]] = field(default_factory=list)
+    caption: str = ""
 
 
 @dataclass(frozen=True)
@@ -510,11 +518,63 @@ class MapData:
     tracks: list[Track] = field(default_factory=list)
 
 
-def _stats(values: list[float]) -> tuple[float | None, float | None, float | None, float | None]:
-    """(best, mean, min, max) of the values, all None if there are none."""
+# What the glyphs of a figure over seeds are, printed under its title when a cell has two seeds.
+_BAR_CAPTION = "bar: median of the seeds, whiskers: range min-max, dot: each seed"
+_LINE_CAPTION = (
+    "line: median of the seeds, band: range min-max; a run that made fewer calls holds its "
+    "final best"
+)
+
+
+def _spread(values: list[float]) -> tuple[float | None, float | None, float | None]:
+    """(median, min, max) of one cell's values across seeds.
+
+    Returns:
+        All None if there are no values; min and max None for one value (no whisker).
+    """
     if not values:
-        return None, None, None, None
-    return max(values), float(np.mean(values)), min(values), max(values)
+        return None, None, None
+    if len(values) == 1:
+        return float(values[0]), None, None
+    return float(np.median(values)), float(min(values)), float(max(values))
+
+
+def spread_label(label: str, sizes: list[int], baseline: bool = False) -> str:
+    """A legend label that says how many seeds a series' centres are the median of.
+
+    Args:
+        label: the method (or a baseline's label, which ends in a parenthesis).
+        sizes: how many values each cell of the series holds.
+        baseline: a baseline is deterministic: one run per cell keeps its label as it is, and
+            several are counted as runs.
+
+    Returns:
+        ``ga (median of 3 seeds, range min-max)``, ``ga (median of 2 to 3 seeds, range
+        min-max)`` where cells differ, ``ga (1 seed)``.
+    """
+    sizes = sorted({n for n in sizes if n})
+    if not sizes or sizes[-1] == 1:
+        return label if baseline or not sizes else f"{label} (1 seed)"
+    n = str(sizes[0]) if len(sizes) == 1 else f"{sizes[0]} to {sizes[-1]}"
+    if baseline:
+        return f"{label[:-1]}, median of {n} runs, range min-max)"
+    return f"{label} (median of {n} seeds, range min-max)"
+
+
+def _bar_series(label: str, cols: list[list[float]], baseline: bool = False) -> BarSeries:
+    """A series of bars at each cell's median, whiskers at its range, a dot per seed."""
+    spreads = [_spread(c) for c in cols]
+    return BarSeries(
+        label=spread_label(label, [len(c) for c in cols], baseline),
+        values=[s[0] for s in spreads],
+        low=[s[1] for s in spreads],
+        high=[s[2] for s in spreads],
+        points=cols,
+    )
+
+
+def _spread_caption(series: list[BarSeries]) -> str:
+    return _BAR_CAPTION if any(len(p) > 1 for s in series for p in s.points or []) else ""
 
 
 def _bests(results: list[RunResult], method: str, group: str, orbits: int) -> list[float]:
@@ -559,31 +619,26 @@ def coarse_grid_note(results: list[RunResult]) -> str:
 def _rate_series(
     results: list[RunResult], group_per_bar: list[str], orbits_per_bar: list[int]
 ) -> list[BarSeries]:
-    """Rate bars (best over seeds, mean and min-max across seeds) for each method and baseline."""
+    """Rate bars for each method and baseline: per bar, the median of the seeds' best rates,
+    whiskers at their min and max, a dot per seed."""
     series = []
     for method in _methods(results) + [b for b in BASELINES if any(r.method == b for r in results)]:
         cols = [_bests(results, method, g, d) for g, d in zip(group_per_bar, orbits_per_bar)]
         if not any(cols):
             continue
-        stats = [_stats(c) for c in cols]
-        series.append(
-            BarSeries(
-                label=baseline_label(method, results) if method in BASELINES else method,
-                values=[s[0] for s in stats],
-                mean=[s[1] for s in stats],
-                low=[s[2] for s in stats],
-                high=[s[3] for s in stats],
-                points=cols,
-            )
-        )
+        if method in BASELINES:
+            series.append(_bar_series(baseline_label(method, results), cols, baseline=True))
+        else:
+            series.append(_bar_series(method, cols))
     return series
 
 
 def rate_by_method(results: list[RunResult]) -> dict[str, BarChart]:
     """Figure 1: the best rate by D and method, one chart per scenario group, baselines beside.
 
-    Each bar is the best over seeds; its marker is the mean across seeds with min-max whiskers.
-    The title says "day-average" only of a full-day scenario.
+    Each run contributes its best rate. A bar is the median of N seeds, its whiskers the range
+    min-max, a dot each seed; one seed gives a bar without whiskers. The legend names N per
+    method (:func:`spread_label`). The title says "day-average" only of a full-day scenario.
 
     Args:
         results: the store's runs (:func:`load_results`).
@@ -595,33 +650,43 @@ def rate_by_method(results: list[RunResult]) -> dict[str, BarChart]:
     for group in _groups(results):
         mine = _of_group(results, group)
         orbits = _orbit_counts(mine)
+        series = _rate_series(mine, [group] * len(orbits), orbits)
         charts[group] = BarChart(
             title=f"Best {rate_phrase(mine[0])} by D and method: {group_title(mine[0])}",
             xlabel="orbital planes D",
             ylabel=_RATE_LABEL,
             groups=[f"D = {d}" for d in orbits],
-            series=_rate_series(mine, [group] * len(orbits), orbits),
+            series=series,
             note=coarse_grid_note(mine),
+            caption=_spread_caption(series),
         )
     return charts
 
 
-def _mean_curve(curves: list[list[float]]) -> tuple[list[float], list[float], list[float]]:
-    """Mean, min and max across curves of different lengths.
+def _median_curve(curves: list[list[float]]) -> tuple[list[float], list[float], list[float]]:
+    """Median, min and max, call by call, across best-so-far curves of different lengths.
 
-    A run that made fewer calls holds its final best beyond its last call: its budget of
-    iterations was spent, and that best is what it delivered.
+    A run that made fewer calls holds its final best beyond its last call: its budget was
+    spent, and that best is what it delivered. The median of non-decreasing curves is
+    non-decreasing, so the line stays a best-so-far curve.
+
+    Args:
+        curves: per seed, ``(n_i,)`` its best-so-far values, n_i >= 1.
+
+    Returns:
+        ``(median, low, high)``, each ``(max n_i,)``.
     """
     n = max(len(c) for c in curves)
     grid = np.array([c + [c[-1]] * (n - len(c)) for c in curves], dtype=float)
-    return grid.mean(axis=0).tolist(), grid.min(axis=0).tolist(), grid.max(axis=0).tolist()
+    return np.median(grid, axis=0).tolist(), grid.min(axis=0).tolist(), grid.max(axis=0).tolist()
 
 
 def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
     """Figure 2: best-so-far rate versus simulator calls, one chart per (D, scenario group).
 
-    One line per method: the mean across seeds, with a min-max band when there is more than one
-    seed. The baselines' best rates are horizontal references. A run whose best-so-far curve is
+    One line per method: call by call, the median of N seeds' best-so-far curves, with a band at
+    their range min-max when there is more than one seed (:func:`_median_curve`). The legend
+    names N. The baselines' best rates are horizontal references. A run whose best-so-far curve is
     of another figure than the rate (``--objective jain``, a front led by ``jain``) is left out.
 
     Args:
@@ -645,15 +710,13 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
                 ]
                 if not curves:
                     continue
-                mean, low, high = _mean_curve(curves)
+                median, low, high = _median_curve(curves)
                 many = len(curves) > 1
                 lines.append(
                     Line(
-                        label=f"{method} (mean of {len(curves)} seeds)"
-                        if many
-                        else f"{method} (1 seed)",
-                        x=list(range(1, len(mean) + 1)),
-                        y=mean,
+                        label=spread_label(method, [len(curves)]),
+                        x=list(range(1, len(median) + 1)),
+                        y=median,
                         low=low if many else None,
                         high=high if many else None,
                     )
@@ -671,6 +734,7 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
                 ylabel=f"best-so-far {rate_phrase(cell[0])} (EPR pairs/s)",
                 lines=lines,
                 references=refs,
+                caption=_LINE_CAPTION if any(line.low is not None for line in lines) else "",
             )
     return charts
 
@@ -678,8 +742,9 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
 def five_orbit_comparison(results: list[RunResult]) -> BarChart:
     """Figure 3: methods compared across scenario groups at D = 5, each group's bars its own.
 
-    If no search or naive baseline has D = 5, the largest D present is shown and the title says
-    so (the reference design alone, always D = 5, does not decide).
+    Bars as in :func:`rate_by_method`: the median of N seeds' best rates, whiskers the range
+    min-max, a dot per seed. If no search or naive baseline has D = 5, the largest D present is
+    shown and the title says so (the reference design alone, always D = 5, does not decide).
 
     Args:
         results: the store's runs.
@@ -697,20 +762,23 @@ def five_orbit_comparison(results: list[RunResult]) -> BarChart:
             f"(no D = {COMPARISON_ORBITS} search; largest D shown)"
         )
     groups = _groups(results)
+    series = _rate_series(results, groups, [d] * len(groups))
     return BarChart(
         title=title,
         xlabel="scenario group",
         ylabel=_RATE_LABEL,
         groups=groups,
-        series=_rate_series(results, groups, [d] * len(groups)),
+        series=series,
         note=coarse_grid_note(results),
+        caption=_spread_caption(series),
     )
 
 
 def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
     """Figure 4: the simulator call at which each method first reached its final best.
 
-    Bars are the mean across seeds, whiskers the min and max, dots the seeds.
+    A bar is the median of N seeds' calls, its whiskers the range min-max, a dot each seed;
+    one seed gives a bar without whiskers.
 
     Args:
         results: the store's runs.
@@ -732,16 +800,7 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
                 ]
                 for d in orbits
             ]
-            stats = [_stats(c) for c in cols]
-            series.append(
-                BarSeries(
-                    label=method,
-                    values=[s[1] for s in stats],
-                    low=[s[2] for s in stats],
-                    high=[s[3] for s in stats],
-                    points=cols,
-                )
-            )
+            series.append(_bar_series(method, cols))
         if series:
             charts[group] = BarChart(
                 title=f"Simulator call that first reached the final best: {group_title(opt[0])}",
@@ -749,6 +808,7 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
                 ylabel="first call of the final best",
                 groups=[f"D = {d}" for d in orbits],
                 series=series,
+                caption=_spread_caption(series),
             )
     return charts
 
@@ -1524,19 +1584,24 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+_DOT_LABEL = "one dot per seed"
+
+
 def draw_bars(chart: BarChart, path: Path) -> Path:
-    """Draw a grouped bar chart with whiskers and per-seed dots to a PNG.
+    """Draw a grouped bar chart with min-max whiskers and per-seed dots to a PNG.
 
     Each group holds only the series present in it (D = 1 has brute force, D >= 2 equispaced), so
-    bars sit side by side without gaps; a series keeps its colour across groups.
+    bars sit side by side without gaps; a series keeps its colour across groups. Dots are drawn
+    only where a bar stands for more than one value.
     """
+    # Room for the bars, and for the legend beside them.
     fig, ax = _new_figure(
-        max(6.5, 2.5 + 0.45 * sum(v is not None for s in chart.series for v in s.values)), 4.2
+        max(7.5, 3.5 + 0.45 * sum(v is not None for s in chart.series for v in s.values)), 4.2
     )
     width = 0.8 / max(
         1, max(sum(s.values[g] is not None for s in chart.series) for g in range(len(chart.groups)))
     )
-    labelled = set()
+    labelled: set[int | str] = set()
     for g in range(len(chart.groups)):
         present = [k for k, s in enumerate(chart.series) if s.values[g] is not None]
         for slot, k in enumerate(present):
@@ -1546,38 +1611,46 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
                 x, s.values[g], width * 0.9, color=f"C{k}", label=None if k in labelled else s.label
             )
             labelled.add(k)
-            centre = (s.mean or s.values)[g]
-            if s.low is not None and None not in (centre, s.low[g], s.high[g]):
+            centre = s.values[g]
+            if s.low is not None and None not in (s.low[g], s.high[g]):
                 ax.errorbar(
                     [x],
                     [centre],
                     yerr=[[centre - s.low[g]], [s.high[g] - centre]],
-                    fmt="o" if s.mean else "none",
+                    fmt="none",
                     color="black",
-                    markersize=3,
                     capsize=3,
                     linewidth=1,
                 )
-            if s.points and s.points[g]:
-                ax.plot([x] * len(s.points[g]), s.points[g], ".", color="0.3", markersize=4)
+            if s.points and len(s.points[g]) > 1:
+                ax.plot([x] * len(s.points[g]), s.points[g], ".", color="0.2", markersize=5,
+                        label=None if "seeds" in labelled else _DOT_LABEL)
+                labelled.add("seeds")
     ax.set_xticks(range(len(chart.groups)), chart.groups)
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
-    if chart.note:
-        ax.set_title(f"{chart.title}\n" + textwrap.fill(f"Note: {chart.note}", 72), fontsize=8)
-    else:
-        ax.set_title(chart.title, fontsize=10)
-    _legend_outside(ax)
+    _set_title(ax, chart.title, chart.caption, chart.note)
+    _legend_outside(ax, last=_DOT_LABEL)
     return _save(fig, path)
 
 
-def _legend_outside(ax) -> None:
-    # Beside the axes, so that it never hides a bar or a line.
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+def _set_title(ax, title: str, caption: str = "", note: str = "") -> None:
+    """The title, then what the glyphs are, then a caveat, each wrapped under the last."""
+    extra = [textwrap.fill(t, 72) for t in (caption, f"Note: {note}" if note else "") if t]
+    ax.set_title("\n".join([title, *extra]), fontsize=8 if extra else 10)
+
+
+def _legend_outside(ax, last: str | None = None) -> None:
+    """The legend beside the axes, so that it never hides a bar or a line; the entry labelled
+    ``last`` goes after the others."""
+    handles, labels = ax.get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda k: labels[k] == last)
+    ax.legend([handles[k] for k in order], [labels[k] for k in order], fontsize=8,
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def draw_lines(chart: LineChart, path: Path) -> Path:
-    """Draw lines with min-max bands and dashed reference levels to a PNG."""
+    """Draw lines with their min-max bands and dashed reference levels to a PNG."""
     fig, ax = _new_figure(8.0, 4.2)
     for k, line in enumerate(chart.lines):
         ax.plot(line.x, line.y, color=f"C{k}", label=line.label, linewidth=1.4)
@@ -1587,7 +1660,7 @@ def draw_lines(chart: LineChart, path: Path) -> Path:
         ax.axhline(value, color="0.4", linestyle=("--", ":", "-.")[k % 3], linewidth=1, label=label)
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
-    ax.set_title(chart.title, fontsize=10)
+    _set_title(ax, chart.title, chart.caption)
     _legend_outside(ax)
     return _save(fig, path)
 
@@ -1761,7 +1834,9 @@ def write_report(out_dir: str | Path) -> ReportFiles:
     summary_csv.write_text(buf.getvalue(), encoding="utf-8")
 
     notes = {c.title: c.note for c in [*rates.values(), chart] if c.note}
-    doc = _document(results, station_lists, by_group, notes, rows, store_path, fronts)
+    captions = {c.title: c.caption
+                for c in [*rates.values(), *lines.values(), *firsts.values(), chart] if c.caption}
+    doc = _document(results, station_lists, by_group, notes, rows, store_path, fronts, captions)
     report_md = out / "report.md"
     report_md.write_text(_markdown(doc), encoding="utf-8")
     index_html = out / "index.html"
@@ -1810,7 +1885,9 @@ def _fmt_rate(v: float | None) -> str:
 # ("h1" | "h2" | "h3" | "p", text), ("items", [(label, text)]), ("list", [text]),
 # ("img", title, file name), ("table", rows) with the TABLE_COLUMNS, or
 # ("table", rows, [(column, heading), ...]).
-def _document(results, station_lists, by_group, notes, rows, store_path, fronts=()) -> list[tuple]:
+def _document(results, station_lists, by_group, notes, rows, store_path, fronts=(),
+              captions=None) -> list[tuple]:
+    captions = captions or {}
     groups = _groups(results)
     doc: list[tuple] = [
         ("h1", "qsatnet study report"),
@@ -1830,6 +1907,8 @@ def _document(results, station_lists, by_group, notes, rows, store_path, fronts=
         ]
         for title, path in by_group[g]:
             doc += [("h3", title), ("img", title, path.name)]
+            if title in captions:
+                doc.append(("p", f"{captions[title][0].upper()}{captions[title][1:]}."))
             if title in notes:
                 doc.append(("p", f"Note: {notes[title]}."))
         for fg in fronts:
@@ -1852,6 +1931,8 @@ def _document(results, station_lists, by_group, notes, rows, store_path, fronts=
     doc += [("h2", "Across scenario groups")]
     for title, path in by_group[None]:
         doc += [("h3", title), ("img", title, path.name)]
+        if title in captions:
+            doc.append(("p", f"{captions[title][0].upper()}{captions[title][1:]}."))
         if title in notes:
             doc.append(("p", f"Note: {notes[title]}."))
     return doc

@@ -249,15 +249,14 @@ def test_bo_finds_hartmann6_optimum_in_100_evaluations(method):
 @pytest.mark.parametrize(
     ("method", "function", "budget"),
     [
-        ("bo-lcb", BRANIN, 30),
-        ("bo-ei", BRANIN, 30),
         ("ga", BRANIN, 150),
-        ("bo-lcb", Hartmann6(), 50),
-        ("bo-ei", Hartmann6(), 50),
         ("ga", Hartmann6(), 250),
     ],
 )
 def test_beats_random_search_median(method, function, budget):
+    # Bayesian optimisation's own rows would be weaker than its optimum tests above: a gap
+    # below 1e-2 at 40 (Branin) and 100 (Hartmann-6) evaluations, where random search's median
+    # gaps are 1.3 and 1.2.
     seeds = range(5)
     mine = np.median([gap(method, function, budget, s) for s in seeds])
     floor = np.median([gap("random", function, budget, s) for s in seeds])

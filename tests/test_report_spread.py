@@ -1,9 +1,11 @@
-"""The report's spread over seeds (median and range min-max, never the mean), from small
-synthetic stores written through the store API (nothing simulates).
+"""The report's spread over seeds (median and range min-max, never the mean) and the protocol
+of each run, from small synthetic stores written through the store API (nothing simulates).
 
 Reference: three seeds whose best rates are 1, 2 and 10 EPR pairs/s, and whose final bests came
 at calls 1, 2 and 9: their median is 2 in both, their mean (13/3, 4) is not.
 """
+
+import csv
 
 import pytest
 from numpy.testing import assert_allclose
@@ -19,11 +21,14 @@ SEED_RATES = {0: [1.0], 1: [0.5, 2.0], 2: [0.1] * 8 + [10.0]}
 MEDIAN_CURVE = [0.5] + [1.0] * 7 + [2.0]
 LOW_CURVE = [0.1] * 8 + [1.0]
 HIGH_CURVE = [1.0] + [2.0] * 7 + [10.0]
+PAPER_TEXT = "Protocol: paper, the GA and BO variants 'paper' of SPEC.md s.8"
+DEFAULT_TEXT = "Protocol: default, qsatnet's variants of SPEC.md s.8"
 
 
 def _run(store, name, rates, seed=0, d=1, method="ga", stations="population", **config):
     """Store an optimiser run of distinct designs with the given rates; ``config`` adds
-    stored fields."""
+    stored fields (``protocol``, ``budget_unit``); leaving them out stores a run as older
+    stores have it."""
     rows = [([10.0 * (k + 1)] * d, [N_TOTAL // d] * d, True, r) for k, r in enumerate(rates)]
     full = _config("optimize", stations, method=method, n_planes=d, **config)
     _store_run(store, name, method, d, stations, seed, rows, TINY_STATIONS, full)
@@ -107,3 +112,82 @@ def test_page_says_what_bars_and_bands_are(three_seeds):
     assert "Bar: median of the seeds, whiskers: range min-max, dot: each seed." in text
     assert "Line: median of the seeds, band: range min-max" in text
     assert "mean of" not in text
+
+
+# --- protocols ------------------------------------------------------------------------------------
+def _rows(files):
+    with open(files.summary_csv, newline="", encoding="utf-8") as f:
+        return {r["run"]: r for r in csv.DictReader(f)}
+
+
+def _table_protocols(md: str) -> dict[str, str]:
+    """``{run: protocol}`` from the Markdown run tables."""
+    lines = [ln for ln in md.splitlines() if ln.startswith("| ")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    out = {}
+    for ln in lines[1:]:
+        cells = dict(zip(head, (c.strip() for c in ln.strip("|").split("|"))))
+        if cells.get("run") and cells["run"] != "run":
+            out[cells["run"]] = cells["protocol"]
+    return out
+
+
+@pytest.mark.parametrize(
+    "stored, protocol, text",
+    [({}, "default", DEFAULT_TEXT),  # an old store: no key
+     ({"protocol": "default"}, "default", DEFAULT_TEXT),
+     ({"protocol": "paper"}, "paper", PAPER_TEXT)],
+)
+def test_protocol_column_and_text(tmp_path, stored, protocol, text):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _run(store, "ga-seed0", [1.0, 2.0], **stored)
+        _run(store, "ga-seed1", [3.0], seed=1, **stored)
+    files = report.write_report(tmp_path)
+    md = files.report_md.read_text(encoding="utf-8")
+    with RunStore(tmp_path / "runs.sqlite", create=False) as store:
+        results, _ = report.load_results(store)
+    assert {r.protocol for r in results} == {protocol}
+    assert {r.budget_unit for r in results} == {"iterations"}
+    assert {r["protocol"] for r in _rows(files).values()} == {protocol}
+    assert _table_protocols(md) == {"ga-seed0": protocol, "ga-seed1": protocol}
+    assert f"\n{text}" in md and "Protocols differ" not in md
+    assert "Budget counted in simulator calls" not in md
+    assert not any("protocols" in c for c in report.recommendations(results)[0].caveats)
+
+
+def test_mixed_protocols_are_listed_per_group_and_a_caveat(tmp_path):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _run(store, "ga-old", [1.0])
+        _run(store, "ga-paper", [2.0], seed=1, protocol="paper")
+        _run(store, "ga-paper-land", [2.0], stations="random-land", protocol="paper")
+        results, _ = report.load_results(store)
+    assert report.protocol_text(results) == (
+        "Protocols differ between runs. population: default (1 run), paper (1 run); "
+        "random-land: paper (1 run). Protocol default, " + report.PROTOCOL_TEXT["default"]
+        + ". Protocol paper, " + report.PROTOCOL_TEXT["paper"] + ".")
+    by_group = {rec.group: rec.caveats for rec in report.recommendations(results)}
+    mixed = ("the searches of this scenario followed different protocols (default: 1 run; "
+             "paper: 1 run): a method's median over seeds pools them")
+    assert mixed in by_group["population"]
+    assert not any("protocols" in c for c in by_group["random-land"])
+    md = report.write_report(tmp_path).report_md.read_text(encoding="utf-8")
+    assert "Protocols differ between runs. population: default (1 run), paper (1 run)" in md
+
+
+def test_budget_in_calls_is_said(tmp_path):
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        _run(store, "ga-calls", [1.0], protocol="paper", budget_unit="calls")
+        _run(store, "ga-iterations", [2.0], seed=1, protocol="paper")
+    files = report.write_report(tmp_path)
+    rows = _rows(files)
+    assert rows["ga-calls"]["budget_unit"] == "calls"
+    assert rows["ga-iterations"]["budget_unit"] == "iterations"
+    md = files.report_md.read_text(encoding="utf-8")
+    assert ("Budget counted in simulator calls, not iterations, by 1 of 2 search runs "
+            "(column 'budget counts')") in md
+    assert "| budget counts |" in md
+    with RunStore(tmp_path / "runs.sqlite", create=False) as store:
+        results, _ = report.load_results(store)
+    only = [r for r in results if r.name == "ga-calls"]
+    assert report.budget_text(only).startswith(
+        "Budget counted in simulator calls, not iterations, by every search run (1)")

@@ -28,6 +28,11 @@ Seeds: a figure over seeds draws their spread, never a mean: bars (and curves, c
 the median of N seeds, whiskers (bands) at the range min-max, a dot per seed; the legend says
 "median of N seeds, range min-max". One seed draws no whisker or band.
 
+Protocols: each run stored the protocol it followed (``default`` or ``paper``, SPEC.md s.8;
+runs stored before there was a choice followed ``default``) and what its budget counted
+(iterations, or simulator calls). The run tables name both, and the report's opening says
+which protocol the study used (:func:`protocol_text`, :func:`budget_text`).
+
 Objectives: a run maximises the rate unless it stored another objective (``jain``, ``key``, ...;
 runs stored before there was a choice maximised the rate), or it searched a front of two or
 three figures (``nsga2``, ``parego``). The run tables name each run's objective, and the text
@@ -140,6 +145,10 @@ class RunResult:
             natural units (not negated), in the order first stored.
         total_bounds: ``(MIN, MAX)`` total satellites a run searched over, None if N was fixed
             (such a run has no single N: ``n_satellites`` is None).
+        protocol: ``default`` (qsatnet's variants) or ``paper`` (the published GA and BO and
+            baselines, SPEC.md s.8); ``default`` for runs stored before there was a choice.
+        budget_unit: what the run's budget counted: ``iterations`` (every point asked, the
+            default and all older runs) or ``calls`` (simulator calls only).
     """
 
     name: str
@@ -171,6 +180,8 @@ class RunResult:
     objectives: tuple[str, ...] = ()
     front: list[tuple[float, ...]] = field(default_factory=list)
     total_bounds: tuple[int, int] | None = None
+    protocol: str = "default"
+    budget_unit: str = "iterations"
 
     @property
     def is_baseline(self) -> bool:
@@ -300,6 +311,8 @@ def reduce_run(
         objectives=objectives,
         front=stored_front(rows or [], objectives) if objectives else [],
         total_bounds=None if bounds is None else (int(bounds[0]), int(bounds[1])),
+        protocol=str(info.config.get("protocol", "default")),
+        budget_unit=str(info.config.get("budget_unit", "iterations")),
     )
 
 
@@ -428,6 +441,56 @@ def scenario_text(r: RunResult, n_stations: int | None = None) -> str:
     if others:
         text += "; " + ", ".join(others)
     return f"{text}; station list sha256 {r.stations_sha256[:12]}"
+
+
+# --- protocols in words ---------------------------------------------------------------------------
+# What each protocol (qsatnet.search.optimizers.PROTOCOLS) runs, after SPEC.md s.8.
+PROTOCOL_TEXT = {
+    "default": (
+        "qsatnet's variants of SPEC.md s.8: a GA that draws parents from the 5 best seen so far "
+        "and keeps the best ever seen, and a BO that leaves penalised points out of its GP fit"
+    ),
+    "paper": (
+        "the GA and BO variants 'paper' of SPEC.md s.8: the GA of the paper's Algorithm 1 "
+        "(parents from the current generation's 5 best, 23 children and 2 random individuals, "
+        "no elitism) and a BO that fits the penalty value as data"
+    ),
+}
+
+
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
+def protocol_text(results: list[RunResult]) -> str:
+    """The protocol the study's runs followed, in one paragraph; where runs differ, the
+    protocols of each scenario group with their numbers of runs."""
+
+    def what(protocol: str) -> str:
+        return f"{protocol}, {PROTOCOL_TEXT[protocol]}" if protocol in PROTOCOL_TEXT else protocol
+
+    used = sorted({r.protocol for r in results})
+    if len(used) == 1:
+        return f"Protocol: {what(used[0])}."
+    groups = []
+    for g in _groups(results):
+        mine = [r.protocol for r in _of_group(results, g)]
+        counts = ", ".join(f"{p} ({_runs(mine.count(p))})" for p in sorted(set(mine)))
+        groups.append(f"{g}: {counts}")
+    return (f"Protocols differ between runs. {'; '.join(groups)}. "
+            + " ".join(f"Protocol {what(p)}." for p in used))
+
+
+def budget_text(results: list[RunResult]) -> str:
+    """Which search runs counted their budget in simulator calls, empty if none did."""
+    searches = [r for r in results if not r.is_baseline]
+    calls = [r for r in searches if r.budget_unit == "calls"]
+    if not calls:
+        return ""
+    who = (f"every search run ({len(searches)})" if len(calls) == len(searches)
+           else f"{len(calls)} of {len(searches)} search runs (column 'budget counts')")
+    return (f"Budget counted in simulator calls, not iterations, by {who}: penalised and cached "
+            "iterations came on top of it.")
 
 
 # --- figure data ----------------------------------------------------------------------------------
@@ -1368,6 +1431,14 @@ def _caveats(best: RunResult | None, mine: list[RunResult]) -> list[str]:
     out += _monotone_caveats(mine)
     if best is not None and best.is_baseline:
         out.append(f"no search beat the {best.method} baseline: the best design is a baseline's")
+    protocols = sorted({r.protocol for r in searches})
+    if len(protocols) > 1:
+        counts = "; ".join(f"{p}: {_runs(sum(r.protocol == p for r in searches))}"
+                           for p in protocols)
+        out.append(
+            f"the searches of this scenario followed different protocols ({counts}): a method's "
+            "median over seeds pools them"
+        )
     aims = sorted({r.objective_text for r in searches})
     if len(aims) > 1:
         out.append(
@@ -1523,6 +1594,7 @@ def recommendation_items(
 # --- table ----------------------------------------------------------------------------------------
 TABLE_COLUMNS = (
     "method",
+    "protocol",
     "stations",
     "scenario",
     "D",
@@ -1536,6 +1608,7 @@ TABLE_COLUMNS = (
     "coverage",
     "iterations",
     "simulator_calls",
+    "budget_unit",
     "first_call_of_best",
     "first_iteration_of_best",
     "run",
@@ -1551,6 +1624,7 @@ def table_rows(results: list[RunResult]) -> list[dict[str, str]]:
     return [
         {
             "method": r.method,
+            "protocol": r.protocol,
             "stations": r.stations,
             "scenario": r.group or r.stations,
             "D": str(r.orbits),
@@ -1564,6 +1638,7 @@ def table_rows(results: list[RunResult]) -> list[dict[str, str]]:
             "coverage": opt(r.best and r.best.coverage, "{:.4f}"),
             "iterations": str(r.iterations),
             "simulator_calls": str(r.simulator_calls),
+            "budget_unit": r.budget_unit,
             "first_call_of_best": opt(r.first_call_of_best),
             "first_iteration_of_best": opt(r.first_iteration_of_best),
             "run": r.name,
@@ -1846,6 +1921,7 @@ def write_report(out_dir: str | Path) -> ReportFiles:
 
 _HEADINGS = {
     "method": "method",
+    "protocol": "protocol",
     "stations": "stations",
     "scenario": "scenario",
     "D": "D",
@@ -1859,6 +1935,7 @@ _HEADINGS = {
     "coverage": "coverage",
     "iterations": "iterations",
     "simulator_calls": "simulator calls",
+    "budget_unit": "budget counts",
     "first_call_of_best": "first call of best",
     "first_iteration_of_best": "first iteration of best",
     "run": "run",
@@ -1892,6 +1969,7 @@ def _document(results, station_lists, by_group, notes, rows, store_path, fronts=
     doc: list[tuple] = [
         ("h1", "qsatnet study report"),
         ("p", f"{len(rows)} runs in {len(groups)} scenario group(s). {_NOTE}"),
+        ("p", " ".join(t for t in (protocol_text(results), budget_text(results)) if t)),
         ("h2", "Recommended constellation"),
     ]
     for rec in recommendations(results, station_lists):

@@ -12,7 +12,8 @@ and prints markdown tables:
    are re-simulated in full, and every other figure is the store's best design of its cell
    re-simulated (a lower bound on what a search under that sky would find);
 3. the headline figures under both click models (``spec``, the default, and ``authors``), under
-   both skies, as re-simulations of the same designs;
+   three skies (the study's, ``night-all-day`` and ``radiance``, the daylight sky), as
+   re-simulations of the same designs;
 4. the findings that hinge on the protocol: LCB against EI per cell, the call at which each
    search first reached its final best, and the GA's gains after call 1000.
 
@@ -49,6 +50,9 @@ PUBLISHED_GA_LATE = "GA's best came after call 1000"
 PUBLISHED_LCB_EI = "LCB beats EI"
 PUBLISHED_EQUISPACED_GAP = (0.28, 0.57)  # optimised designs over equispaced ones, D >= 2
 SETS = ("population", "random-land")
+# The skies of the click-model table: the study's, a night sky all day, and the daylight sky
+# (where the two click models part).
+SKIES = ("night-only", "night-all-day", "radiance")
 SEARCHES = ("bo-lcb", "bo-ei", "ga")
 REPRODUCED_WITHIN = 0.10  # a rate within 10% of the published one counts as reproduced
 
@@ -172,9 +176,9 @@ def main() -> None:
 
     # --- what to re-simulate: night-all-day sweeps and readings, each cell's best design under
     # each (sky, click model) ---
-    variants = {"night-only/spec": {}, "night-all-day/spec": {"sky": "night-all-day"},
-                "night-only/authors": {"click_model": "authors"},
-                "night-all-day/authors": {"sky": "night-all-day", "click_model": "authors"}}
+    variants = {f"{sky}/{cm}": {**({} if sky == "night-only" else {"sky": sky}),
+                                 **({} if cm == "spec" else {"click_model": cm})}
+                for sky in SKIES for cm in ("spec", "authors")}
     keys = []
     sweeps = {}
     for r in results:
@@ -230,20 +234,22 @@ def main() -> None:
             print(_row(name, ours, PUBLISHED[name], where))
 
     print("\n### The headline figures under both click models (re-simulated designs)\n")
-    print("| figure | " + " | ".join(variants) + " | authors / spec, night | authors / spec, "
-          "all-day |")
-    print("|---|" + "---|" * (len(variants) + 2))
+    print("| figure | " + " | ".join(f"{sky}: spec | {sky}: authors | authors / spec"
+                                      for sky in SKIES) + " |")
+    print("|---|" + "---|" * (3 * len(SKIES)))
     for st in SETS:
         for d in sorted({r.orbits for r in results}):
             b = _best(results, st, d)
             if b is None:
                 continue
-            vals = [b.best_rate_epr_per_s if not ch else resim.rate(resim.key(b.scenario,
-                    _design(b), **ch)) for ch in variants.values()]
-            ratios = [None if vals[i] is None or vals[j] is None else vals[j] / vals[i]
-                      for i, j in ((0, 2), (1, 3))]
-            print(f"| best D = {d}, {st} | " + " | ".join(_fmt(v) for v in vals) + " | "
-                  + " | ".join("not run" if q is None else f"{q:.4f}" for q in ratios) + " |")
+            cells = []
+            for sky in SKIES:
+                pair = [b.best_rate_epr_per_s if not variants[f"{sky}/{cm}"] else resim.rate(
+                        resim.key(b.scenario, _design(b), **variants[f"{sky}/{cm}"]))
+                        for cm in ("spec", "authors")]
+                ratio = ("not run" if None in pair else f"{pair[1] / pair[0]:.4f}")
+                cells += [_fmt(pair[0]), _fmt(pair[1]), ratio]
+            print(f"| best D = {d}, {st} | " + " | ".join(cells) + " |")
 
     protocol_findings(results)
 

@@ -6,6 +6,7 @@ at calls 1, 2 and 9: their median is 2 in both, their mean (13/3, 4) is not.
 """
 
 import csv
+import html
 
 import pytest
 from numpy.testing import assert_allclose
@@ -191,3 +192,179 @@ def test_budget_in_calls_is_said(tmp_path):
     only = [r for r in results if r.name == "ga-calls"]
     assert report.budget_text(only).startswith(
         "Budget counted in simulator calls, not iterations, by every search run (1)")
+
+
+# --- unfinished runs ------------------------------------------------------------------------------
+# ga over two finished seeds (best 1 at call 1, best 3 at call 2: median 2, first calls 1 and 2)
+# and one unfinished seed whose best so far, 50 at call 3, would lift the median to 3 and the
+# first-call median to 2 with a range to 3; bo-lcb has only an unfinished run, its budget in
+# simulator calls (3 iterations, one cached: 2 calls).
+FINISHED_GA = {0: [1.0], 1: [0.5, 3.0]}
+UNFINISHED_GA = [0.1, 0.2, 50.0]
+GA_LEFT = "ga-D1-population-seed2"
+BO_LEFT = "bo-lcb-D1-population-seed0"
+GA_PROGRESS = "running: 3 of 1200 iterations"
+BO_PROGRESS = "running: 2 of 600 simulator calls"
+
+
+def _unfinish(store, name, budget):
+    """A stored run given a larger budget: running again, as the driver leaves it."""
+    store.set_budget(name, budget)
+
+
+@pytest.fixture(scope="module")
+def partial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("partial")
+    with RunStore(out / "runs.sqlite") as store:
+        for seed, rates in FINISHED_GA.items():
+            _run(store, f"ga-D1-population-seed{seed}", rates, seed=seed)
+        _run(store, GA_LEFT, UNFINISHED_GA, seed=2)
+        _unfinish(store, GA_LEFT, 1200)
+        rows = [([10.0], [N_TOTAL], True, 4.0), ([10.0], [N_TOTAL], True, 4.0),
+                ([20.0], [N_TOTAL], True, 5.0)]
+        _store_run(store, BO_LEFT, "bo-lcb", 1, "population", 0, rows, TINY_STATIONS,
+                   _config("optimize", "population", method="bo-lcb", n_planes=1,
+                           budget_unit="calls"))
+        _unfinish(store, BO_LEFT, 600)
+        results, _ = report.load_results(store)
+    return out, results
+
+
+def _table_column(md: str, heading: str) -> dict[str, str]:
+    """``{run: cell}`` of one column of the Markdown run tables."""
+    lines = [ln for ln in md.splitlines() if ln.startswith("| ")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    out = {}
+    for ln in lines[1:]:
+        cells = dict(zip(head, (c.strip() for c in ln.strip("|").split("|"))))
+        if cells.get("run") and cells["run"] != "run":
+            out[cells["run"]] = cells[heading]
+    return out
+
+
+def test_unfinished_runs_read_from_the_store(partial):
+    _, results = partial
+    by_name = {r.name: r for r in results}
+    assert [n for n, r in by_name.items() if not r.finished] == [BO_LEFT, GA_LEFT]
+    assert by_name[GA_LEFT].status == "running" and by_name[GA_LEFT].progress == GA_PROGRESS
+    bo = by_name[BO_LEFT]
+    assert (bo.iterations, bo.simulator_calls, bo.spent) == (3, 2, 2)
+    assert bo.progress == BO_PROGRESS
+    assert by_name["ga-D1-population-seed0"].progress == "finished"
+
+
+def test_unfinished_status_in_tables_csv_and_page(partial):
+    out, _ = partial
+    files = report.write_report(out)
+    expected = {"ga-D1-population-seed0": "finished", "ga-D1-population-seed1": "finished",
+                GA_LEFT: GA_PROGRESS, BO_LEFT: BO_PROGRESS}
+    assert {run: row["status"] for run, row in _rows(files).items()} == expected
+    md = files.report_md.read_text(encoding="utf-8")
+    assert _table_column(md, "status") == expected
+    page = files.index_html.read_text(encoding="utf-8")
+    assert f"<td>{GA_PROGRESS}</td>" in page and "<th>status</th>" in page
+    # The rule is stated once, with the count.
+    assert md.count(report.UNFINISHED_RULE) == 1
+    assert page.count(html.escape(report.UNFINISHED_RULE)) == 1
+    assert "2 of 4 runs are unfinished (column 'status'" in md
+
+
+def test_unfinished_runs_are_hollow_circles_beside_the_bars(partial):
+    _, results = partial
+    for chart in (report.rate_by_method(results)["population"],
+                  report.five_orbit_comparison(results)):
+        ga = _series(chart, "ga")
+        assert ga.label == "ga (median of 2 seeds, range min-max)"
+        assert_allclose(ga.values, [2.0], rtol=0)  # with the unfinished 50 it would be 3
+        assert (ga.low, ga.high) == ([1.0], [3.0])
+        assert sorted(ga.points[0]) == [1.0, 3.0]
+        assert ga.unfinished == [[50.0]]
+        (bo,) = [s for s in chart.series if s.label.startswith("bo-lcb")]
+        assert bo.values == [None] and bo.unfinished == [[5.0]]
+        assert "hollow circle: an unfinished run's best so far, in no median (2 unfinished " \
+               "runs, listed in the table)" in chart.caption
+
+
+def test_unfinished_curves_are_dashed_and_not_in_the_median(partial):
+    _, results = partial
+    chart = report.convergence(results)[(1, "population")]
+    solid = [line for line in chart.lines if not line.unfinished]
+    dashed = {line.label: line for line in chart.lines if line.unfinished}
+    (ga,) = solid
+    assert ga.label == "ga (median of 2 seeds, range min-max)"
+    # [1] held at 1 beside [0.5, 3]: the median of the two finished seeds only.
+    assert_allclose(ga.y, [0.75, 2.0], rtol=0)
+    assert_allclose(ga.high, [1.0, 3.0], rtol=0)
+    assert sorted(dashed) == [f"bo-lcb seed 0, best so far ({BO_PROGRESS})",
+                              f"ga seed 2, best so far ({GA_PROGRESS})"]
+    left = dashed[f"ga seed 2, best so far ({GA_PROGRESS})"]
+    assert left.method == "ga" and left.y == [0.1, 0.2, 50.0] and left.x == [1, 2, 3]
+    assert "dashed line: an unfinished run's best so far, in no median (2 unfinished runs" \
+           in chart.caption
+
+
+def test_first_call_of_best_leaves_unfinished_runs_out(partial):
+    _, results = partial
+    chart = report.first_call_of_best(results)["population"]
+    assert [s.label for s in chart.series] == ["ga (median of 2 seeds, range min-max)"]
+    (ga,) = chart.series
+    assert sorted(ga.points[0]) == [1.0, 2.0]  # seed 2's call 3 is not a final best
+    assert (ga.low, ga.high) == ([1.0], [2.0]) and ga.unfinished is None
+    assert "2 unfinished runs left out (listed in the table)" in chart.caption
+
+
+def test_unfinished_best_is_said_in_the_recommendation(partial):
+    _, results = partial
+    (rec,) = report.recommendations(results)
+    assert rec.best.name == GA_LEFT
+    items = dict(report.recommendation_items(rec))
+    assert items["found by"].endswith(
+        f"of run {GA_LEFT}, an unfinished run ({GA_PROGRESS}): a best so far")
+    assert any(c.startswith("2 of the 4 runs of this scenario are unfinished") for c in rec.caveats)
+
+
+def test_finished_only_store_is_unchanged(three_seeds):
+    out, results = three_seeds
+    assert all(r.finished and r.progress == "finished" for r in results)
+    bars = report.rate_by_method(results)["population"]
+    assert all(s.unfinished is None for s in bars.series)
+    assert bars.caption == report._BAR_CAPTION
+    lines = report.convergence(results)[(1, "population")]
+    assert not any(line.unfinished for line in lines.lines)
+    assert lines.caption == report._LINE_CAPTION and lines.unfinished_references == []
+    assert report.first_call_of_best(results)["population"].caption == report._BAR_CAPTION
+    assert report.unfinished_text(results) == ""
+    (rec,) = report.recommendations(results)
+    assert not any("unfinished" in c for c in rec.caveats)
+    files = report.write_report(out)
+    assert {row["status"] for row in _rows(files).values()} == {"finished"}
+    md = files.report_md.read_text(encoding="utf-8")
+    assert "unfinished" not in md and "best so far" not in md
+
+
+def test_budget_caveat_compares_like_with_like(tmp_path, monkeypatch):
+    monkeypatch.setattr(report, "PUBLISHED_BUDGET", 4)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        # 5 iterations (two repeats, cached) but 3 calls of a budget of 3 calls: below 4 calls.
+        rows = [([10.0], [N_TOTAL], True, 1.0), ([10.0], [N_TOTAL], True, 1.0),
+                ([10.0], [N_TOTAL], True, 1.0), ([20.0], [N_TOTAL], True, 2.0),
+                ([30.0], [N_TOTAL], True, 3.0)]
+        _store_run(store, "calls", "ga", 1, "population", 0, rows, TINY_STATIONS,
+                   _config("optimize", "population", method="ga", n_planes=1,
+                           budget_unit="calls"), budget=3)
+        # 4 calls of a budget of 4: not below, whatever its iterations.
+        _store_run(store, "calls-full", "ga", 1, "population", 1,
+                   rows + [([40.0], [N_TOTAL], True, 4.0)], TINY_STATIONS,
+                   _config("optimize", "population", method="ga", n_planes=1,
+                           budget_unit="calls"), budget=4)
+        _run(store, "iterations", [1.0, 2.0, 3.0], seed=2)
+        # 2 iterations stored of a budget of 5, not done: its budget is not below 4.
+        _run(store, "unfinished", [1.0, 2.0], seed=3)
+        _unfinish(store, "unfinished", 5)
+        results, _ = report.load_results(store)
+    assert {r.name: r.spent for r in results} == {"calls": 3, "calls-full": 4, "iterations": 3,
+                                                  "unfinished": 2}
+    (rec,) = report.recommendations(results)
+    budget = [c for c in rec.caveats if c.startswith("budget below")]
+    assert budget == ["budget below the published 4: searches ran 3 iterations and 3 simulator "
+                      "calls (budget counted in calls)"]

@@ -41,6 +41,15 @@ group are compared per D and list of objectives (:func:`front_groups`): a figure
 figures (:func:`front_charts`) and the hypervolume of every run's front against one stated
 reference point (:func:`reference_point`).
 
+Unfinished runs: a run whose stored status is not ``finished`` (still running, or stopped
+before its budget: the store does not tell which) holds a best so far, not a result. The run
+tables give each run's status and how far it got (:attr:`RunResult.progress`). One rule holds in
+every figure (:data:`UNFINISHED_RULE`, stated once on the page): medians, bars, whiskers and bands
+are of finished runs only; the best-rate figures (by D and method, and the 5-orbit comparison)
+draw each unfinished run's best so far apart, as a hollow circle, and the convergence figures
+its best-so-far curve as a dashed line, each named in the legend; the first call of the final
+best leaves unfinished runs out, as their final best is not known yet.
+
 Counting: an iteration is a *simulator call* iff it is feasible and not cached (the design was not
 simulated earlier in the run). Calls and iterations are numbered from 1.
 
@@ -149,6 +158,8 @@ class RunResult:
             baselines, SPEC.md s.8); ``default`` for runs stored before there was a choice.
         budget_unit: what the run's budget counted: ``iterations`` (every point asked, the
             default and all older runs) or ``calls`` (simulator calls only).
+        status: the run's stored status: ``finished``, or ``running`` for a run still running
+            or stopped before its budget.
     """
 
     name: str
@@ -182,10 +193,30 @@ class RunResult:
     total_bounds: tuple[int, int] | None = None
     protocol: str = "default"
     budget_unit: str = "iterations"
+    status: str = "finished"
 
     @property
     def is_baseline(self) -> bool:
         return self.method in BASELINES
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run spent its budget (its best is final)."""
+        return self.status == "finished"
+
+    @property
+    def spent(self) -> int:
+        """What the run has spent of its budget, in the budget's unit (:attr:`budget_unit`)."""
+        return self.simulator_calls if self.budget_unit == "calls" else self.iterations
+
+    @property
+    def progress(self) -> str:
+        """``finished``, or the status and how far the run got: ``running: 140 of 1200
+        iterations`` (``simulator calls`` where the budget counts them)."""
+        if self.finished:
+            return self.status
+        unit = "simulator calls" if self.budget_unit == "calls" else "iterations"
+        return f"{self.status}: {self.spent} of {self.budget} {unit}"
 
     @property
     def scenario_key(self) -> str:
@@ -313,6 +344,7 @@ def reduce_run(
         total_bounds=None if bounds is None else (int(bounds[0]), int(bounds[1])),
         protocol=str(info.config.get("protocol", "default")),
         budget_unit=str(info.config.get("budget_unit", "iterations")),
+        status=str(info.status),
     )
 
 
@@ -493,6 +525,31 @@ def budget_text(results: list[RunResult]) -> str:
             "iterations came on top of it.")
 
 
+# --- unfinished runs in words ---------------------------------------------------------------------
+UNFINISHED_RULE = (
+    "Unfinished runs are not results: medians, bars, whiskers and bands are of finished runs "
+    "only. The figures of the best rate draw each unfinished run's best so far apart, as a "
+    "hollow circle; the convergence figures draw its best-so-far curve as a dashed line; the "
+    "figures of the first call of the final best leave unfinished runs out, as their final best "
+    "is not known yet."
+)
+
+
+def unfinished_text(results: list[RunResult]) -> str:
+    """How many runs are unfinished and the rule the figures follow, empty if none is."""
+    left = [r for r in results if not r.finished]
+    if not left:
+        return ""
+    verb, whose = ("is", "its") if len(left) == 1 else ("are", "their")
+    text = (f"{len(left)} of {_runs(len(results))} {verb} unfinished (column 'status': still "
+            f"running, or stopped before {whose} budget; the store does not tell which). "
+            f"{UNFINISHED_RULE}")
+    if any(r.objectives for r in left):
+        text += (" The front figures and hypervolume tables still draw unfinished runs' fronts "
+                 "as they stand.")
+    return text
+
+
 # --- figure data ----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class BarSeries:
@@ -505,6 +562,8 @@ class BarSeries:
         low, high: whisker ends, the min and max across seeds; None for no whisker (a group
             of one seed, or a series without whiskers).
         points: per-seed values, drawn as dots where a group holds more than one.
+        unfinished: per group, the best so far of each unfinished run, drawn as hollow
+            circles and in none of the above; None if the series has no unfinished run.
     """
 
     label: str
@@ -512,6 +571,11 @@ class BarSeries:
     low: list[float | None] | None = None
     high: list[float | None] | None = None
     points: list[list[float]] | None = None
+    unfinished: list[list[float]] | None = None
+
+    def present(self, g: int) -> bool:
+        """Whether group ``g`` draws anything of this series (a bar or a hollow circle)."""
+        return self.values[g] is not None or bool(self.unfinished and self.unfinished[g])
 
 
 @dataclass(frozen=True)
@@ -531,19 +595,26 @@ class BarChart:
 
 @dataclass(frozen=True)
 class Line:
-    """One line with an optional band; ``x``, ``y``, ``low``, ``high`` have equal lengths."""
+    """One line with an optional band; ``x``, ``y``, ``low``, ``high`` have equal lengths.
+
+    ``method`` gives the line its colour (a method's median and its unfinished runs share
+    one); ``unfinished``: the line is one unfinished run's best so far, drawn dashed.
+    """
 
     label: str
     x: list[float]
     y: list[float]
     low: list[float] | None = None
     high: list[float] | None = None
+    method: str = ""
+    unfinished: bool = False
 
 
 @dataclass(frozen=True)
 class LineChart:
-    """Lines with min-max bands, plus horizontal reference levels ``[(label, value), ...]``;
-    ``caption`` says what line and band are, printed under the title."""
+    """Lines with min-max bands, plus horizontal reference levels ``[(label, value), ...]``
+    (``unfinished_references``: those of unfinished baselines, their best so far, drawn
+    lighter); ``caption`` says what line and band are, printed under the title."""
 
     title: str
     xlabel: str
@@ -551,6 +622,7 @@ class LineChart:
     lines: list[Line]
     references: list[tuple[str, float]] = field(default_factory=list)
     caption: str = ""
+    unfinished_references: list[tuple[str, float]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -589,6 +661,32 @@ _LINE_CAPTION = (
 )
 
 
+def _unfinished_caption(n: int, drawn: str) -> str:
+    """What a figure does with its ``n`` unfinished runs, empty if it has none.
+
+    Args:
+        n: the unfinished runs of the figure.
+        drawn: how they are drawn (``hollow circle``, ``dashed line``), empty if left out.
+    """
+    if not n:
+        return ""
+    runs, whose = ("1 unfinished run", "its") if n == 1 else (f"{n} unfinished runs", "their")
+    if not drawn:
+        return f"{runs} left out (listed in the table): {whose} final best is not known yet"
+    return (f"{drawn}: an unfinished run's best so far, in no median ({runs}, listed in the "
+            "table)")
+
+
+def _joined(*parts: str) -> str:
+    return "; ".join(p for p in parts if p)
+
+
+def _unfinished_label(r: RunResult, label: str) -> str:
+    """``bo-lcb seed 0, best so far (running: 566 of 1200 iterations)``."""
+    who = label if r.is_baseline else f"{label} seed {r.seed}"
+    return f"{who}, best so far ({r.progress})"
+
+
 def _spread(values: list[float]) -> tuple[float | None, float | None, float | None]:
     """(median, min, max) of one cell's values across seeds.
 
@@ -624,8 +722,10 @@ def spread_label(label: str, sizes: list[int], baseline: bool = False) -> str:
     return f"{label} (median of {n} seeds, range min-max)"
 
 
-def _bar_series(label: str, cols: list[list[float]], baseline: bool = False) -> BarSeries:
-    """A series of bars at each cell's median, whiskers at its range, a dot per seed."""
+def _bar_series(label: str, cols: list[list[float]], baseline: bool = False,
+                unfinished: list[list[float]] | None = None) -> BarSeries:
+    """A series of bars at each cell's median, whiskers at its range, a dot per seed; the
+    unfinished runs' values (per cell) apart, as hollow circles."""
     spreads = [_spread(c) for c in cols]
     return BarSeries(
         label=spread_label(label, [len(c) for c in cols], baseline),
@@ -633,19 +733,25 @@ def _bar_series(label: str, cols: list[list[float]], baseline: bool = False) -> 
         low=[s[1] for s in spreads],
         high=[s[2] for s in spreads],
         points=cols,
+        unfinished=unfinished if unfinished and any(unfinished) else None,
     )
 
 
 def _spread_caption(series: list[BarSeries]) -> str:
-    return _BAR_CAPTION if any(len(p) > 1 for s in series for p in s.points or []) else ""
+    spread = any(len(p) > 1 for s in series for p in s.points or [])
+    n = sum(len(u) for s in series for u in s.unfinished or [])
+    return _joined(_BAR_CAPTION if spread else "", _unfinished_caption(n, "hollow circle"))
 
 
-def _bests(results: list[RunResult], method: str, group: str, orbits: int) -> list[float]:
-    """Best rates of the matching runs (one per seed), runs with no feasible point left out."""
+def _bests(results: list[RunResult], method: str, group: str, orbits: int,
+           finished: bool = True) -> list[float]:
+    """Best rates of the matching finished (or unfinished) runs, one per seed, runs with no
+    feasible point left out."""
     return [
         r.best_rate_epr_per_s
         for r in _of_group(results, group)
         if r.method == method and r.orbits == orbits and r.best_rate_epr_per_s is not None
+        and r.finished == finished
     ]
 
 
@@ -682,26 +788,32 @@ def coarse_grid_note(results: list[RunResult]) -> str:
 def _rate_series(
     results: list[RunResult], group_per_bar: list[str], orbits_per_bar: list[int]
 ) -> list[BarSeries]:
-    """Rate bars for each method and baseline: per bar, the median of the seeds' best rates,
-    whiskers at their min and max, a dot per seed."""
+    """Rate bars for each method and baseline: per bar, the median of the finished seeds' best
+    rates, whiskers at their min and max, a dot per seed; each unfinished run's best so far a
+    hollow circle beside."""
     series = []
     for method in _methods(results) + [b for b in BASELINES if any(r.method == b for r in results)]:
-        cols = [_bests(results, method, g, d) for g, d in zip(group_per_bar, orbits_per_bar)]
-        if not any(cols):
+        cells = list(zip(group_per_bar, orbits_per_bar))
+        cols = [_bests(results, method, g, d) for g, d in cells]
+        left = [_bests(results, method, g, d, finished=False) for g, d in cells]
+        if not any(cols) and not any(left):
             continue
         if method in BASELINES:
-            series.append(_bar_series(baseline_label(method, results), cols, baseline=True))
+            series.append(_bar_series(baseline_label(method, results), cols, baseline=True,
+                                      unfinished=left))
         else:
-            series.append(_bar_series(method, cols))
+            series.append(_bar_series(method, cols, unfinished=left))
     return series
 
 
 def rate_by_method(results: list[RunResult]) -> dict[str, BarChart]:
     """Figure 1: the best rate by D and method, one chart per scenario group, baselines beside.
 
-    Each run contributes its best rate. A bar is the median of N seeds, its whiskers the range
-    min-max, a dot each seed; one seed gives a bar without whiskers. The legend names N per
-    method (:func:`spread_label`). The title says "day-average" only of a full-day scenario.
+    Each finished run contributes its best rate. A bar is the median of N seeds, its whiskers
+    the range min-max, a dot each seed; one seed gives a bar without whiskers. The legend names
+    N per method (:func:`spread_label`). An unfinished run's best so far is a hollow circle
+    beside its method's bar, in no median, and the caption counts them. The title says
+    "day-average" only of a full-day scenario.
 
     Args:
         results: the store's runs (:func:`load_results`).
@@ -747,10 +859,13 @@ def _median_curve(curves: list[list[float]]) -> tuple[list[float], list[float], 
 def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
     """Figure 2: best-so-far rate versus simulator calls, one chart per (D, scenario group).
 
-    One line per method: call by call, the median of N seeds' best-so-far curves, with a band at
-    their range min-max when there is more than one seed (:func:`_median_curve`). The legend
-    names N. The baselines' best rates are horizontal references. A run whose best-so-far curve is
-    of another figure than the rate (``--objective jain``, a front led by ``jain``) is left out.
+    One line per method: call by call, the median of N finished seeds' best-so-far curves, with
+    a band at their range min-max when there is more than one seed (:func:`_median_curve`). The
+    legend names N. Each unfinished run's best-so-far curve is a dashed line of its own, in its
+    method's colour, named in the legend with how far it got. The baselines' best rates are
+    horizontal references (an unfinished baseline's best so far a lighter one). A run whose
+    best-so-far curve is of another figure than the rate (``--objective jain``, a front led by
+    ``jain``) is left out.
 
     Args:
         results: the store's runs.
@@ -765,39 +880,46 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
             cell = [r for r in mine if r.orbits == d]
             lines = []
             for method in _methods(cell):
-                curves = [
-                    r.best_so_far_epr_per_s
-                    for r in cell
-                    if r.method == method and r.best_so_far_epr_per_s
-                    and r.head_objective == "rate"
-                ]
-                if not curves:
-                    continue
-                median, low, high = _median_curve(curves)
-                many = len(curves) > 1
-                lines.append(
-                    Line(
-                        label=spread_label(method, [len(curves)]),
-                        x=list(range(1, len(median) + 1)),
-                        y=median,
-                        low=low if many else None,
-                        high=high if many else None,
+                runs = [r for r in cell if r.method == method and r.best_so_far_epr_per_s
+                        and r.head_objective == "rate"]
+                curves = [r.best_so_far_epr_per_s for r in runs if r.finished]
+                if curves:
+                    median, low, high = _median_curve(curves)
+                    many = len(curves) > 1
+                    lines.append(
+                        Line(
+                            label=spread_label(method, [len(curves)]),
+                            x=list(range(1, len(median) + 1)),
+                            y=median,
+                            low=low if many else None,
+                            high=high if many else None,
+                            method=method,
+                        )
                     )
-                )
+                lines += [
+                    Line(label=_unfinished_label(r, method),
+                         x=list(range(1, len(r.best_so_far_epr_per_s) + 1)),
+                         y=list(r.best_so_far_epr_per_s), method=method, unfinished=True)
+                    for r in runs if not r.finished
+                ]
             if not lines:
                 continue
-            refs = [
-                (baseline_label(r.method, mine), r.best_rate_epr_per_s)
-                for r in cell
-                if r.is_baseline and r.best_rate_epr_per_s is not None
-            ]
+            bases = [r for r in cell if r.is_baseline and r.best_rate_epr_per_s is not None]
+            refs = [(baseline_label(r.method, mine), r.best_rate_epr_per_s)
+                    for r in bases if r.finished]
+            left_refs = [(_unfinished_label(r, baseline_label(r.method, mine)),
+                          r.best_rate_epr_per_s) for r in bases if not r.finished]
+            n_left = sum(line.unfinished for line in lines) + len(left_refs)
+            spread = any(line.low is not None for line in lines)
             charts[(d, group)] = LineChart(
                 title=f"Best-so-far rate vs simulator calls: D = {d}, {group_title(cell[0])}",
                 xlabel="simulator calls",
                 ylabel=f"best-so-far {rate_phrase(cell[0])} (EPR pairs/s)",
                 lines=lines,
                 references=refs,
-                caption=_LINE_CAPTION if any(line.low is not None for line in lines) else "",
+                caption=_joined(_LINE_CAPTION if spread else "",
+                                _unfinished_caption(n_left, "dashed line")),
+                unfinished_references=left_refs,
             )
     return charts
 
@@ -805,9 +927,10 @@ def convergence(results: list[RunResult]) -> dict[tuple[int, str], LineChart]:
 def five_orbit_comparison(results: list[RunResult]) -> BarChart:
     """Figure 3: methods compared across scenario groups at D = 5, each group's bars its own.
 
-    Bars as in :func:`rate_by_method`: the median of N seeds' best rates, whiskers the range
-    min-max, a dot per seed. If no search or naive baseline has D = 5, the largest D present is
-    shown and the title says so (the reference design alone, always D = 5, does not decide).
+    Bars as in :func:`rate_by_method`: the median of N finished seeds' best rates, whiskers the
+    range min-max, a dot per seed, an unfinished run's best so far a hollow circle. If no
+    search or naive baseline has D = 5, the largest D present is shown and the title says so
+    (the reference design alone, always D = 5, does not decide).
 
     Args:
         results: the store's runs.
@@ -841,7 +964,8 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
     """Figure 4: the simulator call at which each method first reached its final best.
 
     A bar is the median of N seeds' calls, its whiskers the range min-max, a dot each seed;
-    one seed gives a bar without whiskers.
+    one seed gives a bar without whiskers. Unfinished runs are left out (their final best is
+    not known yet) and the caption counts them; a group without a finished search has no chart.
 
     Args:
         results: the store's runs.
@@ -851,7 +975,8 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
     """
     charts = {}
     for group in _groups(results):
-        opt = [r for r in _of_group(results, group) if not r.is_baseline]
+        searches = [r for r in _of_group(results, group) if not r.is_baseline]
+        opt = [r for r in searches if r.finished]
         orbits = _orbit_counts(opt)
         series = []
         for method in _methods(opt):
@@ -871,7 +996,8 @@ def first_call_of_best(results: list[RunResult]) -> dict[str, BarChart]:
                 ylabel="first call of the final best",
                 groups=[f"D = {d}" for d in orbits],
                 series=series,
-                caption=_spread_caption(series),
+                caption=_joined(_spread_caption(series),
+                                _unfinished_caption(len(searches) - len(opt), "")),
             )
     return charts
 
@@ -1010,6 +1136,7 @@ def track_maps(
             title=(
                 f"Best constellation, D = {d}, {group_title(r)}: "
                 f"{r.best_rate_epr_per_s:.4g} EPR pairs/s ({r.method}, seed {r.seed}"
+                + ("" if r.finished else f", best so far of an unfinished run, {r.progress}")
                 + (f"; {phrase})" if phrase else ")")
             ),
             station_lon_deg=[float(s["lon_deg"]) for s in recs],
@@ -1398,13 +1525,44 @@ def _monotone_caveats(mine: list[RunResult]) -> list[str]:
         lower = [best_by_d[lo] for lo in ds[:i]]
         top = _top(lower)
         if top is not None and top.best_rate_epr_per_s > best_by_d[hi].best_rate_epr_per_s:
+            left = sum(not r.finished for r in mine if r.orbits == hi and not r.is_baseline)
             out.append(
                 f"the best at D = {hi} ({best_by_d[hi].best_rate_epr_per_s:.6g} EPR pairs/s, "
                 f"{best_by_d[hi].method}) is below the best at D = {top.orbits} "
                 f"({top.best_rate_epr_per_s:.6g}, {top.method}), although D = {hi} can hold "
                 f"every D = {top.orbits} design: the D = {hi} search fell short"
+                + (f" so far ({left} of its searches unfinished)" if left else "")
             )
     return out
+
+
+def _budget_caveat(searches: list[RunResult]) -> str:
+    """The caveat for searches below the published budget, empty if none is.
+
+    Like with like: a run is measured in its own budget's unit (iterations, or simulator
+    calls), by what it spent if finished and by its budget if not (it has not spent it yet).
+    """
+    short: dict[str, set[int]] = {}
+    pending = False
+    for r in searches:
+        ran = r.spent if r.finished else r.budget
+        if ran < PUBLISHED_BUDGET:
+            short.setdefault(r.budget_unit, set()).add(ran)
+            pending = pending or not r.finished
+    if not short:
+        return ""
+
+    def span(values: set[int]) -> str:
+        low, high = min(values), max(values)
+        return f"{low}" if low == high else f"{low} to {high}"
+
+    parts = []
+    if "iterations" in short:
+        parts.append(f"{span(short['iterations'])} iterations")
+    if "calls" in short:
+        parts.append(f"{span(short['calls'])} simulator calls (budget counted in calls)")
+    return (f"budget below the published {PUBLISHED_BUDGET}: searches ran {' and '.join(parts)}"
+            + (" (an unfinished run counts its budget)" if pending else ""))
 
 
 def _caveats(best: RunResult | None, mine: list[RunResult]) -> list[str]:
@@ -1415,12 +1573,19 @@ def _caveats(best: RunResult | None, mine: list[RunResult]) -> list[str]:
             "one seed only: a search's result varies with its seed, and the spread is unknown "
             "(run more seeds, e.g. --seeds 3)"
         )
-    short = sorted({r.iterations for r in searches if r.iterations < PUBLISHED_BUDGET})
-    if short:
-        span = f"{short[0]}" if len(short) == 1 else f"{short[0]} to {short[-1]}"
+    left = [r for r in mine if not r.finished]
+    if left:
+        who = ("the run of this scenario is" if len(mine) == 1 else
+               f"{len(left)} of the {len(mine)} runs of this scenario "
+               f"{'is' if len(left) == 1 else 'are'}")
         out.append(
-            f"budget below the published {PUBLISHED_BUDGET}: searches ran {span} iterations"
+            f"{who} unfinished (column 'status'): "
+            f"{'its best is a best' if len(left) == 1 else 'their bests are bests'} so far, "
+            "not results, and may still rise"
         )
+    budget = _budget_caveat(searches)
+    if budget:
+        out.append(budget)
     note = coarse_grid_note(mine)
     if note:
         out.append(note)
@@ -1585,7 +1750,10 @@ def recommendation_items(
     found = f"{b.method}, seed {b.seed}, iteration {b.first_iteration_of_best}"
     if b.first_call_of_best is not None:
         found += f" (simulator call {b.first_call_of_best})"
-    items.append(("found by", f"{found} of run {b.name}"))
+    found += f" of run {b.name}"
+    if not b.finished:
+        found += f", an unfinished run ({b.progress}): a best so far"
+    items.append(("found by", found))
     items.append(("scored on", rec.scenario))
     items.append(("export", f"qsatnet runs --store {store_name} --run {b.name} --export best.toml"))
     return items
@@ -1609,6 +1777,7 @@ TABLE_COLUMNS = (
     "iterations",
     "simulator_calls",
     "budget_unit",
+    "status",
     "first_call_of_best",
     "first_iteration_of_best",
     "run",
@@ -1639,6 +1808,7 @@ def table_rows(results: list[RunResult]) -> list[dict[str, str]]:
             "iterations": str(r.iterations),
             "simulator_calls": str(r.simulator_calls),
             "budget_unit": r.budget_unit,
+            "status": r.progress,
             "first_call_of_best": opt(r.first_call_of_best),
             "first_iteration_of_best": opt(r.first_iteration_of_best),
             "run": r.name,
@@ -1660,6 +1830,7 @@ def _save(fig, path: Path) -> Path:
 
 
 _DOT_LABEL = "one dot per seed"
+_HOLLOW_LABEL = "hollow circle: an unfinished run's best so far, in no bar"
 
 
 def draw_bars(chart: BarChart, path: Path) -> Path:
@@ -1667,21 +1838,38 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
 
     Each group holds only the series present in it (D = 1 has brute force, D >= 2 equispaced), so
     bars sit side by side without gaps; a series keeps its colour across groups. Dots are drawn
-    only where a bar stands for more than one value.
+    only where a bar stands for more than one value. Unfinished runs are hollow circles in their
+    series' colour, in the series' slot (with or without a bar there).
     """
+    n_groups = len(chart.groups)
     # Room for the bars, and for the legend beside them.
     fig, ax = _new_figure(
-        max(7.5, 3.5 + 0.45 * sum(v is not None for s in chart.series for v in s.values)), 4.2
+        max(7.5, 3.5 + 0.45 * sum(s.present(g) for s in chart.series for g in range(n_groups))),
+        4.2,
     )
-    width = 0.8 / max(
-        1, max(sum(s.values[g] is not None for s in chart.series) for g in range(len(chart.groups)))
-    )
+    width = 0.8 / max(1, max((sum(s.present(g) for s in chart.series) for g in range(n_groups)),
+                             default=0))
     labelled: set[int | str] = set()
-    for g in range(len(chart.groups)):
-        present = [k for k, s in enumerate(chart.series) if s.values[g] is not None]
+    for g in range(n_groups):
+        present = [k for k, s in enumerate(chart.series) if s.present(g)]
         for slot, k in enumerate(present):
             s = chart.series[k]
             x = g + width * (slot - (len(present) - 1) / 2)
+            if s.unfinished and s.unfinished[g]:
+                ax.plot([x] * len(s.unfinished[g]), s.unfinished[g], "o", markersize=7,
+                        markerfacecolor="none", markeredgecolor=f"C{k}", markeredgewidth=1.5,
+                        linestyle="none")
+                if k not in labelled and all(v is None for v in s.values):
+                    # A series of unfinished runs only still names its colour in the legend.
+                    ax.plot([], [], "o", markerfacecolor="none", markeredgecolor=f"C{k}",
+                            linestyle="none", label=s.label)
+                    labelled.add(k)
+                if "hollow" not in labelled:
+                    ax.plot([], [], "o", markerfacecolor="none", markeredgecolor="0.2",
+                            linestyle="none", label=_HOLLOW_LABEL)
+                    labelled.add("hollow")
+            if s.values[g] is None:
+                continue
             ax.bar(
                 x, s.values[g], width * 0.9, color=f"C{k}", label=None if k in labelled else s.label
             )
@@ -1705,7 +1893,8 @@ def draw_bars(chart: BarChart, path: Path) -> Path:
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
     _set_title(ax, chart.title, chart.caption, chart.note)
-    _legend_outside(ax, last=_DOT_LABEL)
+    # Series in their order (a proxy circle is drawn before the bars), then the glyphs.
+    _legend_outside(ax, last=(*(s.label for s in chart.series), _DOT_LABEL, _HOLLOW_LABEL))
     return _save(fig, path)
 
 
@@ -1715,24 +1904,38 @@ def _set_title(ax, title: str, caption: str = "", note: str = "") -> None:
     ax.set_title("\n".join([title, *extra]), fontsize=8 if extra else 10)
 
 
-def _legend_outside(ax, last: str | None = None) -> None:
-    """The legend beside the axes, so that it never hides a bar or a line; the entry labelled
-    ``last`` goes after the others."""
+def _legend_outside(ax, last: tuple[str, ...] = ()) -> None:
+    """The legend beside the axes, so that it never hides a bar or a line; the entries labelled
+    ``last`` go after the others, in that order."""
     handles, labels = ax.get_legend_handles_labels()
-    order = sorted(range(len(labels)), key=lambda k: labels[k] == last)
+    order = sorted(range(len(labels)),
+                   key=lambda k: last.index(labels[k]) + 1 if labels[k] in last else 0)
     ax.legend([handles[k] for k in order], [labels[k] for k in order], fontsize=8,
               loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def draw_lines(chart: LineChart, path: Path) -> Path:
-    """Draw lines with their min-max bands and dashed reference levels to a PNG."""
+    """Draw lines with their min-max bands and grey reference levels to a PNG.
+
+    A method's lines share a colour: its median solid, each unfinished run's curve dashed
+    (thin, with a circle at its last call). An unfinished baseline's level is lighter.
+    """
     fig, ax = _new_figure(8.0, 4.2)
-    for k, line in enumerate(chart.lines):
-        ax.plot(line.x, line.y, color=f"C{k}", label=line.label, linewidth=1.4)
+    colours: dict[str, str] = {}
+    for line in chart.lines:
+        colour = colours.setdefault(line.method or line.label, f"C{len(colours) % 10}")
+        if line.unfinished:
+            ax.plot(line.x, line.y, color=colour, label=line.label, linewidth=1.1,
+                    linestyle="--", marker="o", markevery=[len(line.x) - 1], markersize=4,
+                    markerfacecolor="none")
+        else:
+            ax.plot(line.x, line.y, color=colour, label=line.label, linewidth=1.4)
         if line.low is not None:
-            ax.fill_between(line.x, line.low, line.high, color=f"C{k}", alpha=0.2, linewidth=0)
-    for k, (label, value) in enumerate(chart.references):
-        ax.axhline(value, color="0.4", linestyle=("--", ":", "-.")[k % 3], linewidth=1, label=label)
+            ax.fill_between(line.x, line.low, line.high, color=colour, alpha=0.2, linewidth=0)
+    levels = [(label, value, "0.4") for label, value in chart.references]
+    levels += [(label, value, "0.7") for label, value in chart.unfinished_references]
+    for k, (label, value, grey) in enumerate(levels):
+        ax.axhline(value, color=grey, linestyle=("--", ":", "-.")[k % 3], linewidth=1, label=label)
     ax.set_xlabel(chart.xlabel)
     ax.set_ylabel(chart.ylabel)
     _set_title(ax, chart.title, chart.caption)
@@ -1936,6 +2139,7 @@ _HEADINGS = {
     "iterations": "iterations",
     "simulator_calls": "simulator calls",
     "budget_unit": "budget counts",
+    "status": "status",
     "first_call_of_best": "first call of best",
     "first_iteration_of_best": "first iteration of best",
     "run": "run",
@@ -1970,6 +2174,10 @@ def _document(results, station_lists, by_group, notes, rows, store_path, fronts=
         ("h1", "qsatnet study report"),
         ("p", f"{len(rows)} runs in {len(groups)} scenario group(s). {_NOTE}"),
         ("p", " ".join(t for t in (protocol_text(results), budget_text(results)) if t)),
+    ]
+    if unfinished_text(results):
+        doc.append(("p", unfinished_text(results)))
+    doc += [
         ("h2", "Recommended constellation"),
     ]
     for rec in recommendations(results, station_lists):

@@ -252,6 +252,33 @@ def main() -> None:
             print(f"| best D = {d}, {st} | " + " | ".join(cells) + " |")
 
     protocol_findings(results)
+    equispaced_readings(results)
+
+
+def equispaced_readings(results) -> None:
+    """Each equispaced reading's rate, and the best search's gain over it (the published gap of
+    optimised over equispaced designs is 28-57%)."""
+    print("\n### The equispaced readings (default sky, from the store)\n")
+    print("| station set | D | endpoints | interior | mid | grid | best search | its gain over "
+          "each reading |")
+    print("|---|---|---|---|---|---|---|---|")
+    for st in SETS:
+        for d in sorted({r.orbits for r in results if r.stations == st}):
+            eq = next((r for r in results if r.stations == st and r.orbits == d
+                       and r.method == "equispaced"), None)
+            if eq is None:
+                continue
+            rates = dict(eq.trials)
+            top = _best(results, st, d, methods=SEARCHES)
+            names = ("endpoints", "interior", "mid", "grid")
+            gains = ", ".join(f"{n} {top.best_rate_epr_per_s / rates[n] - 1:+.0%}" for n in names
+                              if top and rates.get(n)) or "no search yet"
+            best = f"{_fmt(top.best_rate_epr_per_s)} ({top.method})" if top else "not run"
+            print(f"| {st} | {d} | " + " | ".join(_fmt(rates.get(n)) for n in names)
+                  + f" | {best} | {gains} |")
+    print(f"\nPublished: five equispaced planes {PUBLISHED['five equispaced planes, population']:.3g}"
+          f" (population); optimised designs {PUBLISHED_EQUISPACED_GAP[0]:.0%}-"
+          f"{PUBLISHED_EQUISPACED_GAP[1]:.0%} over equispaced ones.")
 
 
 def _equispaced_orbits(label: str, r) -> list[list[float]]:

@@ -330,9 +330,11 @@ def _build_links(starts, t_idx, s_idx, g_idx, eta, succ, phi, rep_hz, min_rate, 
     row_f = np.empty(phi.shape[1])
     for q in range(starts.shape[0] - 1):
         lo, hi = starts[q], starts[q + 1]
-        for i in range(lo, hi):
+        # the last station of a group has no partner after it: nothing to fold
+        for i in range(lo, hi - 1):
             _collapse(succ, eta[i], row_s)
-            _collapse(phi, eta[i], row_f)
+            if min_fid > 0.0:  # the overlap is only read against a fidelity floor
+                _collapse(phi, eta[i], row_f)
             for j in range(i + 1, hi):
                 p = _horner(row_s, eta[j])
                 r = rep_hz * p
@@ -370,12 +372,16 @@ def _build_links_radiance(starts, triples, eta, p_dark, night, dark3, p_night, l
     rows3_f = np.empty((3, phi.shape[1]))
     for q in range(starts.shape[0] - 1):
         lo, hi = starts[q], starts[q + 1]
-        for i in range(lo, hi):
+        # as in _build_links: the last station of a group has no partner, and the overlaps
+        # are only read against a fidelity floor
+        for i in range(lo, hi - 1):
             _collapse(succ, eta[i], row_s)
-            _collapse(phi, eta[i], row_f)
             for d in range(3):
                 _collapse(succ3[d], eta[i], rows3_s[d])
-                _collapse(phi3[d], eta[i], rows3_f[d])
+            if min_fid > 0.0:
+                _collapse(phi, eta[i], row_f)
+                for d in range(3):
+                    _collapse(phi3[d], eta[i], rows3_f[d])
             for j in range(i + 1, hi):
                 p = max(p_dark[i], p_dark[j])
                 night_link = p == p_night

@@ -74,55 +74,97 @@ def slant_range_km(elevation_rad, altitude_km: float, earth_radius_km: float = C
     return np.sqrt((r + altitude_km) ** 2 - (r * np.cos(elevation_rad)) ** 2) - r * np.sin(elevation_rad)
 
 
+# Samples that share one list of candidate stations per satellite in the visibility pass.
+_VISIBLE_WINDOW = 6
+# Added to the radius of a window's candidate cap, rad: far above the rounding of its angles.
+_CAP_MARGIN_RAD = 1e-6
+
+
 @numba.njit(cache=True, nogil=True)
 def _visible_pass(sat_ecef_km, sta_unit, sta_radius, sin2_min, p_min, group, lat_order,
                   lat_sorted, band_rad, capacity):
-    # One pass over (t, s); stations are culled to the latitude band |lat_g - lat_s| <= band
-    # (a necessary condition for visibility), found by bisection in the sorted latitudes. Each
-    # (t, s) group is written sorted by station index; the output grows by doubling. A satellite
-    # of radius group k >= 0 is tested against the thresholds p_min[k]; group -1 (a radius that
-    # changes with time) by the exact quadratic test.
+    # Samples are taken in windows of _VISIBLE_WINDOW. Per window and satellite, the candidate
+    # stations are those within band + delta of the satellite's direction at the window's middle
+    # sample, delta being the widest angle the satellite moves from there within the window: a
+    # station that sees it at any sample of the window is within band of it then (band bounds
+    # the Earth-central angle of visibility), so within band + delta of the middle. They are
+    # found in the latitude strip of that radius (bisection in the sorted latitudes) and kept in
+    # station order, so each (t, s) group is written sorted by station index. The output grows
+    # by doubling. A satellite of radius group k >= 0 is tested against the thresholds
+    # p_min[k]; group -1 (a radius that changes with time) by the exact quadratic test.
     n_t, n_s = sat_ecef_km.shape[0], sat_ecef_km.shape[1]
+    n_g = lat_order.shape[0]
     capacity = max(capacity, 16)
     t_idx = np.empty(capacity, np.int32)
     s_idx = np.empty(capacity, np.int32)
     g_idx = np.empty(capacity, np.int32)
     p_out = np.empty(capacity, np.float64)
+    # candidates of satellite s in the current window: cand[cstart[s]:cstart[s + 1]]
+    cstart = np.zeros(n_s + 1, np.int64)
+    cand = np.empty(max(16, 4 * n_s), np.int64)
     k = 0
-    for t in range(n_t):
+    for t0 in range(0, n_t, _VISIBLE_WINDOW):
+        t1 = min(n_t, t0 + _VISIBLE_WINDOW)
+        tm = (t0 + t1 - 1) // 2
+        nc = 0
         for s in range(n_s):
-            x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
-            a2 = x * x + y * y + z * z
-            lat = np.arcsin(min(1.0, max(-1.0, z / np.sqrt(a2))))
-            lo = np.searchsorted(lat_sorted, lat - band_rad)
-            hi = np.searchsorted(lat_sorted, lat + band_rad, side="right")
-            if k + (hi - lo) > capacity:
-                capacity = 2 * capacity + (hi - lo)
-                t_idx = _grown(t_idx, capacity, k)
-                s_idx = _grown(s_idx, capacity, k)
-                g_idx = _grown(g_idx, capacity, k)
-                p_out = _grown(p_out, capacity, k)
-            start = k
-            row = group[s]
+            cstart[s] = nc
+            xm, ym, zm = sat_ecef_km[tm, s, 0], sat_ecef_km[tm, s, 1], sat_ecef_km[tm, s, 2]
+            am = np.sqrt(xm * xm + ym * ym + zm * zm)
+            xm, ym, zm = xm / am, ym / am, zm / am
+            cos_delta = 1.0
+            for t in range(t0, t1):
+                x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
+                c = (x * xm + y * ym + z * zm) / np.sqrt(x * x + y * y + z * z)
+                cos_delta = min(cos_delta, c)
+            radius = band_rad + np.arccos(max(-1.0, cos_delta)) + _CAP_MARGIN_RAD
+            if radius >= np.pi:
+                lo, hi, cos_r = 0, n_g, -2.0
+            else:
+                lat = np.arcsin(min(1.0, max(-1.0, zm)))
+                lo = np.searchsorted(lat_sorted, lat - radius)
+                hi = np.searchsorted(lat_sorted, lat + radius, side="right")
+                cos_r = np.cos(radius)
+            if nc + (hi - lo) > cand.shape[0]:
+                cand = _grown(cand, 2 * cand.shape[0] + (hi - lo), nc)
+            first = nc
             for q in range(lo, hi):
                 g = lat_order[q]
-                p = x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2]
-                if row >= 0:
-                    if p < p_min[row, g]:
-                        continue
-                elif not _sees(p, sta_radius[g], a2, sin2_min):
+                if xm * sta_unit[g, 0] + ym * sta_unit[g, 1] + zm * sta_unit[g, 2] < cos_r:
                     continue
-                # insertion keeps the group sorted by station index
-                m = k
-                while m > start and g_idx[m - 1] > g:
-                    g_idx[m] = g_idx[m - 1]
-                    p_out[m] = p_out[m - 1]
+                # insertion keeps the candidates sorted by station index
+                m = nc
+                while m > first and cand[m - 1] > g:
+                    cand[m] = cand[m - 1]
                     m -= 1
-                g_idx[m] = g
-                p_out[m] = p
-                t_idx[k] = t
-                s_idx[k] = s
-                k += 1
+                cand[m] = g
+                nc += 1
+        cstart[n_s] = nc
+        for t in range(t0, t1):
+            for s in range(n_s):
+                x, y, z = sat_ecef_km[t, s, 0], sat_ecef_km[t, s, 1], sat_ecef_km[t, s, 2]
+                a2 = x * x + y * y + z * z
+                c0, c1 = cstart[s], cstart[s + 1]
+                if k + (c1 - c0) > capacity:
+                    capacity = 2 * capacity + (c1 - c0)
+                    t_idx = _grown(t_idx, capacity, k)
+                    s_idx = _grown(s_idx, capacity, k)
+                    g_idx = _grown(g_idx, capacity, k)
+                    p_out = _grown(p_out, capacity, k)
+                row = group[s]
+                for q in range(c0, c1):
+                    g = cand[q]
+                    p = x * sta_unit[g, 0] + y * sta_unit[g, 1] + z * sta_unit[g, 2]
+                    if row >= 0:
+                        if p < p_min[row, g]:
+                            continue
+                    elif not _sees(p, sta_radius[g], a2, sin2_min):
+                        continue
+                    g_idx[k] = g
+                    p_out[k] = p
+                    t_idx[k] = t
+                    s_idx[k] = s
+                    k += 1
     return t_idx[:k].copy(), s_idx[:k].copy(), g_idx[:k].copy(), p_out[:k].copy()
 
 

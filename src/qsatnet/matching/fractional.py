@@ -49,9 +49,11 @@ Assignment = namedtuple(
         "row_of",  # (n+1,) int64 row assigned to each column (0: none); row_of[0]: the new row
         "col_of",  # (n+1,) int64 column assigned to each row by the greedy start (0: none)
         "way",  # (n+1,) int64 previous column on the shortest path to each column
-        "minv",  # (n+1,) int64 reduced length of the shortest path found to each column
+        "minv",  # (n+1,) int64 length of the shortest path found to each column, plus the
+        #          search's dual steps before it was found (so that no step has to update it)
         "used",  # (n+1,) bool columns already reached in the current search
         "used_cols",  # (n+1,) int64 the columns reached, in order
+        "used_at",  # (n+1,) int64 the search's dual steps before each of them was reached
     ],
 )
 
@@ -125,45 +127,54 @@ def _new_assignment(n, wint):
         np.empty(n + 1, np.int64),
         np.empty(n + 1, np.bool_),
         np.empty(n + 1, np.int64),
+        np.empty(n + 1, np.int64),
     )
 
 
 @no_refcount
 def _assign_row(i, n, asg):
-    """Assign row ``i`` along a shortest augmenting path, updating the potentials."""
+    """Assign row ``i`` along a shortest augmenting path, updating the potentials.
+
+    The potentials of the rows and columns reached move by every later dual step of the search:
+    they are moved once at its end instead (by the steps since each was reached), and ``minv``
+    holds path lengths plus the steps so far, so no step touches every column. All of it is
+    integer arithmetic: the potentials, paths and choices are those of the step-by-step method.
+    """
     asg.row_of[0] = i
     j0 = 0
     for j in range(n + 1):
         asg.minv[j] = _INF
         asg.used[j] = False
     n_used = 0
+    steps = 0  # the search's dual steps so far, summed
     while True:
         asg.used[j0] = True
         asg.used_cols[n_used] = j0
+        asg.used_at[n_used] = steps
         n_used += 1
         i0 = asg.row_of[j0]
-        delta = _INF
+        # row i0 was reached at this step: its potential has not moved yet
+        base = steps - asg.pu[i0]
+        best = _INF
         j1 = 0
         for j in range(1, n + 1):
             if asg.used[j]:
                 continue
-            cur = asg.cost[i0, j] - asg.pu[i0] - asg.pv[j]
+            cur = asg.cost[i0, j] - asg.pv[j] + base
             if cur < asg.minv[j]:
                 asg.minv[j] = cur
                 asg.way[j] = j0
-            if asg.minv[j] < delta:
-                delta = asg.minv[j]
+            if asg.minv[j] < best:
+                best = asg.minv[j]
                 j1 = j
-        for k in range(n_used):
-            j = asg.used_cols[k]
-            asg.pu[asg.row_of[j]] += delta
-            asg.pv[j] -= delta
-        # (the used columns' minv is never read again)
-        for j in range(n + 1):
-            asg.minv[j] -= delta
+        steps = best
         j0 = j1
         if asg.row_of[j0] == 0:
             break
+    for k in range(n_used):
+        d = steps - asg.used_at[k]
+        asg.pu[asg.row_of[asg.used_cols[k]]] += d
+        asg.pv[asg.used_cols[k]] -= d
     while j0:
         j1 = asg.way[j0]
         asg.row_of[j0] = asg.row_of[j1]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from qsatnet import constants as C
@@ -112,7 +113,7 @@ class Constellation:
     def positions_ecef_km(self, t_s: np.ndarray, j2: bool = False) -> np.ndarray:
         """Earth-fixed positions of every satellite at every time, ``(n_time, n_sat, 3)`` km."""
         t = np.asarray(t_s, dtype=float)[:, None]
-        return _to_ecef(self._eci(t, slice(None), j2), t, self.greenwich0_rad)
+        return self._eci(t, slice(None), j2, ecef=True)
 
     def positions_ecef_at_km(self, t_s: np.ndarray, sat: np.ndarray, j2: bool = False) -> np.ndarray:
         """Earth-fixed positions of satellite ``sat[k]`` at ``t_s[k]``.
@@ -124,10 +125,11 @@ class Constellation:
             ``(n, 3)`` positions, km.
         """
         t = np.asarray(t_s, dtype=float)
-        return _to_ecef(self._eci(t, np.asarray(sat), j2), t, self.greenwich0_rad)
+        return self._eci(t, np.asarray(sat), j2, ecef=True)
 
-    def _eci(self, t: np.ndarray, sel, j2: bool) -> np.ndarray:
-        # r = a [cos u cos O - sin u cos i sin O, cos u sin O + sin u cos i cos O, sin u sin i]
+    def _eci(self, t: np.ndarray, sel, j2: bool, ecef: bool = False) -> np.ndarray:
+        # r = a [cos u cos O - sin u cos i sin O, cos u sin O + sin u cos i cos O, sin u sin i],
+        # then (ecef) rotated by the Greenwich angle: the products of _to_ecef, in one pass
         inc = self.inclination_rad[sel]
         u = self.u0_rad[sel] + self.mean_motion_rad_per_s[sel] * t
         raan = self.raan_rad[sel]
@@ -137,11 +139,43 @@ class Constellation:
         cos_o, sin_o = np.cos(raan), np.sin(raan)
         cos_i, sin_i = np.cos(inc), np.sin(inc)
         a = self.semi_major_axis_km[sel]
-        out = np.empty(np.broadcast_shapes(u.shape, raan.shape) + (3,))
-        out[..., 0] = a * (cos_u * cos_o - sin_u * cos_i * sin_o)
-        out[..., 1] = a * (cos_u * sin_o + sin_u * cos_i * cos_o)
-        out[..., 2] = a * (sin_u * sin_i)
+        shape = np.broadcast_shapes(u.shape, raan.shape)
+        out = np.empty(shape + (3,))
+        if ecef:
+            theta = C.EARTH_ROTATION_RAD_PER_S * t
+            if self.greenwich0_rad:
+                theta = theta + self.greenwich0_rad
+            rot = (np.cos(theta), np.sin(theta))
+        else:
+            rot = (a, a)  # not read
+        # 2-D views (stride 0 where an operand is broadcast) of the operands
+        shape2 = shape if len(shape) == 2 else (1,) + shape
+        _fill_positions(
+            *(np.broadcast_to(x, shape).reshape(shape2) if len(shape) != 2
+              else np.broadcast_to(x, shape)
+              for x in (a, cos_u, sin_u, cos_o, sin_o, cos_i, sin_i, *rot)),
+            ecef, out.reshape(shape2 + (3,)),
+        )
         return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _fill_positions(a, cos_u, sin_u, cos_o, sin_o, cos_i, sin_i, cos_t, sin_t, rotate, out):
+    """``out[k, j]``: the position of :meth:`Constellation._eci` from its factors, each
+    ``(n_k, n_j)``, rotated about z by the angle of (cos_t, sin_t) if ``rotate``; the products
+    of the array expressions it replaces, in their order (so bit for bit the same)."""
+    for k in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            x = a[k, j] * (cos_u[k, j] * cos_o[k, j] - sin_u[k, j] * cos_i[k, j] * sin_o[k, j])
+            y = a[k, j] * (cos_u[k, j] * sin_o[k, j] + sin_u[k, j] * cos_i[k, j] * cos_o[k, j])
+            out[k, j, 2] = a[k, j] * (sin_u[k, j] * sin_i[k, j])
+            if rotate:
+                c, s = cos_t[k, j], sin_t[k, j]
+                out[k, j, 0] = c * x + s * y
+                out[k, j, 1] = -s * x + c * y
+            else:
+                out[k, j, 0] = x
+                out[k, j, 1] = y
 
 
 def _to_ecef(r_eci: np.ndarray, t: np.ndarray, greenwich0_rad: float = 0.0) -> np.ndarray:

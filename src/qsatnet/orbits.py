@@ -151,8 +151,7 @@ class Constellation:
         # 2-D views (stride 0 where an operand is broadcast) of the operands
         shape2 = shape if len(shape) == 2 else (1,) + shape
         _fill_positions(
-            *(np.broadcast_to(x, shape).reshape(shape2) if len(shape) != 2
-              else np.broadcast_to(x, shape)
+            *(np.broadcast_to(x, shape).reshape(shape2)
               for x in (a, cos_u, sin_u, cos_o, sin_o, cos_i, sin_i, *rot)),
             ecef, out.reshape(shape2 + (3,)),
         )

@@ -297,7 +297,7 @@ def protocol_findings(results) -> None:
         for d in sorted({r.orbits for r in results if r.stations == st}):
             runs = {m: [r for r in results if r.stations == st and r.orbits == d
                         and r.method == m and r.best_rate_epr_per_s is not None
-                        and r.iterations >= r.budget] for m in SEARCHES}
+                        and r.finished] for m in SEARCHES}
             med = {m: statistics.median([r.best_rate_epr_per_s for r in v]) if v else None
                    for m, v in runs.items()}
             base = next((r for r in results if r.stations == st and r.orbits == d
@@ -319,7 +319,7 @@ def protocol_findings(results) -> None:
           "best | gain after call 1000 |")
     print("|---|---|---|---|---|---|")
     for r in results:
-        if r.method not in SEARCHES or r.best_rate_epr_per_s is None or r.iterations < r.budget:
+        if r.method not in SEARCHES or r.best_rate_epr_per_s is None or not r.finished:
             continue
         curve = r.best_so_far_epr_per_s
         at1000 = curve[min(999, len(curve) - 1)]

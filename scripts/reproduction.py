@@ -57,19 +57,17 @@ SEARCHES = ("bo-lcb", "bo-ei", "ga")
 REPRODUCED_WITHIN = 0.10  # a rate within 10% of the published one counts as reproduced
 
 
-def _copy(store: Path) -> Path:
-    dst = Path(tempfile.mkdtemp()) / "runs.sqlite"
-    with sqlite3.connect(store) as src, sqlite3.connect(dst) as out:
-        src.backup(out)
-    return dst
-
-
 def _results(store: Path):
+    """The store's runs, read from a copy (a running study may go on writing the store)."""
     from qsatnet.report import load_results
     from qsatnet.runs.store import RunStore
 
-    with RunStore(_copy(store)) as s:
-        results, _ = load_results(s)
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "runs.sqlite"
+        with sqlite3.connect(store) as src, sqlite3.connect(copy) as out:
+            src.backup(out)
+        with RunStore(copy) as s:
+            results, _ = load_results(s)
     return results
 
 

@@ -31,6 +31,7 @@ import statistics
 import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import closing
 from pathlib import Path
 
 from qsatnet.search.baselines import brute_force_trials, equispaced_trials
@@ -64,7 +65,7 @@ def _results(store: Path):
 
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / "runs.sqlite"
-        with sqlite3.connect(store) as src, sqlite3.connect(copy) as out:
+        with closing(sqlite3.connect(store)) as src, closing(sqlite3.connect(copy)) as out:
             src.backup(out)
         with RunStore(copy) as s:
             results, _ = load_results(s)

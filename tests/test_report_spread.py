@@ -256,13 +256,16 @@ def test_unfinished_runs_read_from_the_store(partial):
 def test_unfinished_status_in_tables_csv_and_page(partial):
     out, _ = partial
     files = report.write_report(out)
+    # The fixture's store is closed now, so no process holds the unfinished runs: stopped.
+    stopped = {run: text.replace("running:", "stopped:") for run, text in
+               ((GA_LEFT, GA_PROGRESS), (BO_LEFT, BO_PROGRESS))}
     expected = {"ga-D1-population-seed0": "finished", "ga-D1-population-seed1": "finished",
-                GA_LEFT: GA_PROGRESS, BO_LEFT: BO_PROGRESS}
+                **stopped}
     assert {run: row["status"] for run, row in _rows(files).items()} == expected
     md = files.report_md.read_text(encoding="utf-8")
     assert _table_column(md, "status") == expected
     page = files.index_html.read_text(encoding="utf-8")
-    assert f"<td>{GA_PROGRESS}</td>" in page and "<th>status</th>" in page
+    assert f"<td>{stopped[GA_LEFT]}</td>" in page and "<th>status</th>" in page
     # The rule is stated once, with the count.
     assert md.count(report.UNFINISHED_RULE) == 1
     assert page.count(html.escape(report.UNFINISHED_RULE)) == 1

@@ -434,6 +434,33 @@ def test_a_run_is_held_by_one_store_at_a_time(tmp_path, capsys):
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".lock")]
 
 
+def test_status_now_tells_a_held_run_from_a_stopped_one(tmp_path):
+    """An unfinished run reads ``running`` while a process holds it and ``stopped`` once none
+    does: released (its lock file unlinked), or its process gone (a file naming a dead pid)."""
+    path = tmp_path / "r.sqlite"
+    name = "random-D2-population-seed0"
+    with RunStore(path) as store:
+        store.open_run(name, "random", 2, "population", 0, 5, {"kind": "optimize"}, [])
+        assert store.status_now(store.run(name)) == "running"
+        with RunStore(path) as other:  # another store of this process sees the holder's pid
+            assert other.run_is_held(name)
+            assert other.status_now(other.run(name)) == "running"
+    with RunStore(path) as store:
+        info = store.run(name)
+        assert info.status == "running" and store.status_now(info) == "stopped"
+        lock = store._lock_path(name)
+        host = socket.gethostname()
+        dead = subprocess.Popen([sys.executable, "-c", "pass"])
+        dead.wait()
+        for text, held in ((f"pid {dead.pid} on {host}", False), (f"pid {os.getppid()} on {host}",
+                           True), (f"pid {dead.pid} on another-{host}", True), ("", True)):
+            lock.write_text(text)
+            assert store.run_is_held(name) is held, text
+            assert store.status_now(info) == ("running" if held else "stopped")
+        store.mark_finished(name)
+        assert store.status_now(store.run(name)) == "finished"
+
+
 # --- runs that fail before their first iteration -------------------------------------------------
 
 

@@ -707,7 +707,7 @@ def _cmd_runs(args) -> int:
             return _one_run(store, args)
         infos = store.runs()
         if args.json:
-            print(json.dumps([summarize(store, i.name).to_json() | {"status": i.status,
+            print(json.dumps([summarize(store, i.name).to_json() | {"status": store.status_now(i),
                               "budget": i.budget, "stations": i.stations, "seed": i.seed}
                               for i in infos]))
             return 0

@@ -41,8 +41,9 @@ group are compared per D and list of objectives (:func:`front_groups`): a figure
 figures (:func:`front_charts`) and the hypervolume of every run's front against one stated
 reference point (:func:`reference_point`).
 
-Unfinished runs: a run whose stored status is not ``finished`` (still running, or stopped
-before its budget: the store does not tell which) holds a best so far, not a result. The run
+Unfinished runs: a run whose stored status is not ``finished`` holds a best so far, not a
+result; it is ``running`` while a process holds it and ``stopped`` when none does (interrupted,
+or its process died: :meth:`qsatnet.runs.store.RunStore.run_is_held`). The run
 tables give each run's status and how far it got (:attr:`RunResult.progress`). One rule holds in
 every figure (:data:`UNFINISHED_RULE`, stated once on the page): medians, bars, whiskers and bands
 are of finished runs only; the best-rate figures (by D and method, and the 5-orbit comparison)
@@ -158,8 +159,8 @@ class RunResult:
             baselines, SPEC.md s.8); ``default`` for runs stored before there was a choice.
         budget_unit: what the run's budget counted: ``iterations`` (every point asked, the
             default and all older runs) or ``calls`` (simulator calls only).
-        status: the run's stored status: ``finished``, or ``running`` for a run still running
-            or stopped before its budget.
+        status: ``finished``; ``running``, unfinished and held by a process now; or
+            ``stopped``, unfinished and held by none (interrupted, or its process died).
     """
 
     name: str
@@ -363,6 +364,7 @@ def load_results(store: RunStore) -> tuple[list[RunResult], dict[str, list[dict]
     """
     results = []
     for info in store.runs():
+        info = dataclasses.replace(info, status=store.status_now(info))
         recs = store.station_list(info.name)
         rows = store.iterations(info.name) if info.config.get("objectives") else None
         results.append((reduce_run(info, load_iterations(store, info.name), recs, rows), recs))
@@ -541,8 +543,9 @@ def unfinished_text(results: list[RunResult]) -> str:
     if not left:
         return ""
     verb, whose = ("is", "its") if len(left) == 1 else ("are", "their")
-    text = (f"{len(left)} of {_runs(len(results))} {verb} unfinished (column 'status': still "
-            f"running, or stopped before {whose} budget; the store does not tell which). "
+    text = (f"{len(left)} of {_runs(len(results))} {verb} unfinished (column 'status': "
+            f"'running' while a process holds it, 'stopped' before {whose} budget when none "
+            "does). "
             f"{UNFINISHED_RULE}")
     if any(r.objectives for r in left):
         text += (" The front figures and hypervolume tables still draw unfinished runs' fronts "

@@ -507,6 +507,43 @@ class RunStore:
             os.ftruncate(fd, 0)
             os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
 
+    def run_is_held(self, name: str) -> bool:
+        """True if a process may hold the run now (this store or another), False if none does.
+
+        A run that is ``running`` in the store but held by no process was stopped, or its
+        process died. Read without locking (a probe's lock could make a process that opens the
+        run at that moment fail): a holder that released the run unlinked its lock file, and a
+        live holder wrote ``pid N on HOST`` into it; a file whose process is gone from this host
+        is held by no one. Anything else (another host, an unreadable file, no ``flock``) counts
+        as held.
+        """
+        if fcntl is None or name in self._locks:
+            return True
+        try:
+            text = self._lock_path(name).read_text("utf-8", "replace").split()
+        except FileNotFoundError:
+            return False
+        except OSError:
+            return True
+        if len(text) != 4 or text[0] != "pid" or text[2] != "on" or not text[1].isdigit():
+            return True  # written by no holder yet, or by another version: cannot tell
+        if text[3] != socket.gethostname():
+            return True
+        try:
+            os.kill(int(text[1]), 0)
+        except ProcessLookupError:
+            return False
+        except OSError:
+            return True  # alive, another user's
+        return True
+
+    def status_now(self, info: RunInfo) -> str:
+        """``finished``; ``running`` if a process may hold the unfinished run now; ``stopped``
+        if none does (:meth:`run_is_held`)."""
+        if info.status == "running" and not self.run_is_held(info.name):
+            return "stopped"
+        return info.status
+
     def release_run(self, name: str) -> None:
         """Let other processes hold the run (no-op if this store does not hold it)."""
         held = self._locks.pop(name, None)

@@ -1,7 +1,8 @@
 """The numbers of docs/reproduction.md: every published figure beside the study's.
 
 Run: ``python scripts/reproduction.py [--store study-paper/runs.sqlite] [--workers 2]
-[--no-resimulate]``.
+[--no-resimulate] [--write docs/reproduction.md]``. With ``--write`` the tables replace those of
+the page, between its two ``<!-- tables ... -->`` markers, instead of being printed.
 
 Reads a ``qsatnet study --paper`` store (a copy is read, so a running study may go on writing)
 and prints markdown tables:
@@ -24,6 +25,8 @@ second run only simulates what is new. Cells the store does not hold yet print "
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import sqlite3
@@ -56,6 +59,9 @@ SETS = ("population", "random-land")
 SKIES = ("night-only", "night-all-day", "radiance")
 SEARCHES = ("bo-lcb", "bo-ei", "ga")
 REPRODUCED_WITHIN = 0.10  # a rate within 10% of the published one counts as reproduced
+# The lines between which --write puts the tables.
+BEGIN = "<!-- tables: written by scripts/reproduction.py --write; edit the script, not them -->"
+END = "<!-- end of the tables -->"
 
 
 def _results(store: Path):
@@ -168,7 +174,30 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-resimulate", action="store_true",
                     help="print what the cache holds; simulate nothing")
+    ap.add_argument("--write", metavar="PAGE", type=Path,
+                    help="replace the tables of PAGE (between its markers) instead of printing")
     args = ap.parse_args()
+    if args.write is None:
+        tables(args)
+        return
+    page = args.write.read_text(encoding="utf-8")
+    if page.count(BEGIN) != 1 or page.count(END) != 1 or page.index(BEGIN) > page.index(END):
+        raise SystemExit(f"{args.write} needs one {BEGIN!r} line and, after it, one {END!r} line")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        tables(args)
+    head, rest = page.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    args.write.write_text(f"{head}{BEGIN}\n{out.getvalue().strip()}\n\n{END}{tail}",
+                          encoding="utf-8")
+    print(f"wrote the tables of {args.write}", file=sys.stderr)
+
+
+def tables(args) -> None:
+    """Print every table of the page."""
+    print('Rates in EPR pairs/s; "ours" names the design and the method that found it. An '
+          "unfinished cell (running, or stopped) contributes its best so far to the first three "
+          "tables; with several seeds, a best is the best of every seed.")
     store = Path(args.store)
     results = _results(store)
     resim = Resimulator(store.parent / "resimulated.json", args.workers, not args.no_resimulate)
@@ -226,13 +255,13 @@ def main() -> None:
     for title, changes in (("default sky (night-only at the March equinox), from the store", {}),
                            ("night-all-day (sweeps re-simulated; designs are the default sky's "
                             "bests, re-simulated)", {"sky": "night-all-day"})):
-        print(f"\n### Published against ours: {title}\n")
+        print(f"\n#### Published against ours: {title}\n")
         print("| figure | published | ours | ours / published | verdict (within 10%) |")
         print("|---|---|---|---|---|")
         for name, ours, where in headline(results, rate_under(changes)):
             print(_row(name, ours, PUBLISHED[name], where))
 
-    print("\n### The headline figures under both click models (re-simulated designs)\n")
+    print("\n#### The headline figures under both click models (re-simulated designs)\n")
     print("| figure | " + " | ".join(f"{sky}: spec | {sky}: authors | authors / spec"
                                       for sky in SKIES) + " |")
     print("|---|" + "---|" * (3 * len(SKIES)))
@@ -257,7 +286,7 @@ def main() -> None:
 def equispaced_readings(results) -> None:
     """Each equispaced reading's rate, and the best search's gain over it (the published gap of
     optimised over equispaced designs is 28-57%)."""
-    print("\n### The equispaced readings (default sky, from the store)\n")
+    print("\n#### The equispaced readings (default sky, from the store)\n")
     print("| station set | D | endpoints | interior | mid | grid | best search | its gain over "
           "each reading |")
     print("|---|---|---|---|---|---|---|---|")
@@ -287,8 +316,17 @@ def _equispaced_orbits(label: str, r) -> list[list[float]]:
     raise SystemExit(f"equispaced reading {label!r} unknown to qsatnet.search.baselines")
 
 
+def _seeds_cell(runs) -> str:
+    """The median best of a cell's finished seeds, with their number and range if several."""
+    rates = sorted(r.best_rate_epr_per_s for r in runs)
+    if len(rates) <= 1:
+        return _fmt(rates[0] if rates else None)
+    return (f"{_fmt(statistics.median(rates))} ({len(rates)} seeds: {_fmt(rates[0])}-"
+            f"{_fmt(rates[-1])})")
+
+
 def protocol_findings(results) -> None:
-    print("\n### The findings that hinge on the protocol (default sky, from the store)\n")
+    print("\n#### The findings that hinge on the protocol (default sky, from the store)\n")
     print("| station set | D | bo-lcb | bo-ei | ga | best search | LCB / EI | equispaced or "
           "sweep | gain over it |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -309,11 +347,11 @@ def protocol_findings(results) -> None:
                       else "")
             gain = (f"{done[top] / base.best_rate_epr_per_s - 1:+.1%}" if base
                     and base.best_rate_epr_per_s else "")
-            print(f"| {st} | {d} | " + " | ".join(_fmt(med[m]) for m in SEARCHES)
+            print(f"| {st} | {d} | " + " | ".join(_seeds_cell(runs[m]) for m in SEARCHES)
                   + f" | {top} | {lcb_ei} | {_fmt(base.best_rate_epr_per_s if base else None)} |"
                   f" {gain} |")
-    print("\nFinished searches only (a cell still running is left out); with several seeds each "
-          "cell is the median of the seeds' bests.\n")
+    print("\nFinished searches only (an unfinished cell is left out); with several seeds each "
+          "cell is the median of the seeds' bests, with their number and range.\n")
     print("| run | simulator calls | first call of the final best | best at call 1000 | final "
           "best | gain after call 1000 |")
     print("|---|---|---|---|---|---|")

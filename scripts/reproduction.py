@@ -18,7 +18,7 @@ and prints markdown tables:
 4. the findings that hinge on the protocol: LCB against EI per cell, the call at which each
    search first reached its final best, and the GA's gains after call 1000.
 
-Re-simulations are kept in ``<store dir>/resimulated.json`` (keyed by the full scenario), so a
+Re-simulations are kept in ``<store dir>/resimulated.json`` (keyed by the scenario's digest), so a
 second run only simulates what is new. Cells the store does not hold yet print "not run".
 """
 
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import io
 import json
 import os
@@ -98,28 +99,43 @@ def _rate_job(job: str) -> tuple[str, float, float]:
 
 
 class Resimulator:
-    """Re-simulations of designs under other sky or click models, cached in a JSON file."""
+    """Re-simulations of designs under other sky or click models, cached in a JSON file.
+
+    A job is the scenario of one day as JSON text (sorted keys); the file keeps each day's
+    ``[rate, mean fidelity]`` under the SHA-256 of that text.
+    """
+
+    ABOUT = ("re-simulated days of scripts/reproduction.py: 'days' maps the SHA-256 of each "
+             "day's scenario JSON (json.dumps, sorted keys) to [rate EPR/s, mean fidelity]")
 
     def __init__(self, path: Path, workers: int, enabled: bool) -> None:
         self.path, self.workers, self.enabled = path, workers, enabled
-        self.cache = json.loads(path.read_text()) if path.exists() else {}
+        stored = json.loads(path.read_text()) if path.exists() else {"days": {}}
+        if "days" not in stored:  # the first format: keyed by the scenario text itself
+            stored = {"days": {self.digest(k): v for k, v in stored.items()}}
+        self.cache = stored["days"]
 
     @staticmethod
     def key(scenario: dict, orbits, **changes) -> str:
         return json.dumps({**scenario, **changes, "orbits": orbits}, sort_keys=True)
 
-    def run(self, keys: list[str]) -> None:
-        todo = sorted({k for k in keys if k not in self.cache})
-        if not todo or not self.enabled:
-            return
-        print(f"re-simulating {len(todo)} designs ...", file=sys.stderr, flush=True)
-        with ProcessPoolExecutor(self.workers) as pool:
-            for k, rate, fid in pool.map(_rate_job, todo, chunksize=2):
-                self.cache[k] = [rate, fid]
-        self.path.write_text(json.dumps(self.cache, indent=0, sort_keys=True))
+    @staticmethod
+    def digest(job: str) -> str:
+        return hashlib.sha256(job.encode("utf-8")).hexdigest()
 
-    def rate(self, key: str) -> float | None:
-        got = self.cache.get(key)
+    def run(self, jobs: list[str]) -> None:
+        todo = sorted({j for j in jobs if self.digest(j) not in self.cache})
+        if todo and self.enabled:
+            print(f"re-simulating {len(todo)} designs ...", file=sys.stderr, flush=True)
+            with ProcessPoolExecutor(self.workers) as pool:
+                for job, rate, fid in pool.map(_rate_job, todo, chunksize=2):
+                    self.cache[self.digest(job)] = [rate, fid]
+        if self.enabled:
+            self.path.write_text(json.dumps({"about": self.ABOUT, "days": self.cache}, indent=0,
+                                            sort_keys=True))
+
+    def rate(self, job: str) -> float | None:
+        got = self.cache.get(self.digest(job))
         return None if got is None else got[0]
 
 

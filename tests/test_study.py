@@ -24,6 +24,11 @@ def test_grid_cells():
     names = [c.run for c in grid]
     assert names[:3] == ["reference-population", "brute-force-population", "ga-D1-population-seed0"]
     assert "equispaced-D2-population" in names and "random-D2-population-seed1" in names
+    # Seed by seed: every cell of seed 0 (baselines included) before any of seed 1.
+    seeds = [c.seed for c in grid if not c.is_baseline]
+    assert seeds == sorted(seeds)
+    assert max(i for i, c in enumerate(grid) if c.is_baseline) < names.index(
+        "ga-D1-population-seed1")
 
 
 def test_quick_preset():

@@ -122,16 +122,19 @@ class Cell:
 
 
 def cells(config: StudyConfig) -> list[Cell]:
-    """The grid in run order: per station set the reference design, then per D the baseline and
-    each method and seed."""
+    """The grid in run order, seed by seed: for seed 0, per station set the reference design,
+    then per D the baseline and each method; then each further seed's searches in the same
+    order. A study stopped part-way has then the whole grid for its first seeds, not every
+    seed of its first cells."""
     out = []
-    for st in config.stations:
-        out.append(Cell(st, len(REFERENCE_INCLINATIONS_DEG), REFERENCE, 0))
-        for d in config.orbits:
-            out.append(Cell(st, d, "brute-force" if d == 1 else "equispaced", 0))
-            for m in config.methods:
-                for seed in range(config.seeds):
-                    out.append(Cell(st, d, m, seed))
+    for seed in range(config.seeds):
+        for st in config.stations:
+            if seed == 0:
+                out.append(Cell(st, len(REFERENCE_INCLINATIONS_DEG), REFERENCE, 0))
+            for d in config.orbits:
+                if seed == 0:
+                    out.append(Cell(st, d, "brute-force" if d == 1 else "equispaced", 0))
+                out.extend(Cell(st, d, m, seed) for m in config.methods)
     return out
 
 

@@ -368,17 +368,20 @@ def protocol_findings(results) -> None:
                   f" {gain} |")
     print("\nFinished searches only (an unfinished cell is left out); with several seeds each "
           "cell is the median of the seeds' bests, with their number and range.\n")
-    print("| run | simulator calls | first call of the final best | best at call 1000 | final "
+    print("| run | simulator calls | iterations without a call (penalised or cached) | first "
+          "call of the final best | first call within 0.1% of it | best at call 1000 | final "
           "best | gain after call 1000 |")
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for r in results:
         if r.method not in SEARCHES or r.best_rate_epr_per_s is None or not r.finished:
             continue
         curve = r.best_so_far_epr_per_s
         at1000 = curve[min(999, len(curve) - 1)]
         late = r.best_rate_epr_per_s / at1000 - 1
-        print(f"| {r.name} | {r.simulator_calls} | {r.first_call_of_best} | {at1000:.4e} | "
-              f"{r.best_rate_epr_per_s:.4e} | {late:+.2%} |")
+        near = next(k + 1 for k, v in enumerate(curve) if v >= 0.999 * r.best_rate_epr_per_s)
+        print(f"| {r.name} | {r.simulator_calls} | {r.iterations - r.simulator_calls} | "
+              f"{r.first_call_of_best} | {near} | {at1000:.4e} | {r.best_rate_epr_per_s:.4e} | "
+              f"{late:+.2%} |")
     print(f"\nPublished: BO reached its best at call {PUBLISHED_BO_CALL} (population); "
           f"{PUBLISHED_GA_LATE}; {PUBLISHED_LCB_EI}; optimised designs "
           f"{PUBLISHED_EQUISPACED_GAP[0]:.0%}-{PUBLISHED_EQUISPACED_GAP[1]:.0%} over equispaced "

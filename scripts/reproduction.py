@@ -4,8 +4,9 @@ Run: ``python scripts/reproduction.py [--store study-paper/runs.sqlite] [--worke
 [--no-resimulate] [--write docs/reproduction.md]``. With ``--write`` the tables replace those of
 the page, between its two ``<!-- tables ... -->`` markers, instead of being printed.
 
-Reads a ``qsatnet study --paper`` store (a copy is read, so a running study may go on writing)
-and prints markdown tables:
+Reads a ``qsatnet study --paper`` store (a copy is read, so a running study may go on writing),
+or its xz archive (``runs.sqlite.xz``, made by ``scripts/store_archive.py``), and prints
+markdown tables:
 
 1. the published figures of the study against this store's (default sky: night-only at the
    March equinox), with the ratio ours / published;
@@ -29,7 +30,9 @@ import contextlib
 import hashlib
 import io
 import json
+import lzma
 import os
+import shutil
 import sqlite3
 import statistics
 import sys
@@ -72,8 +75,12 @@ def _results(store: Path):
 
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / "runs.sqlite"
-        with closing(sqlite3.connect(store)) as src, closing(sqlite3.connect(copy)) as out:
-            src.backup(out)
+        if store.suffix == ".xz":  # the repository's archive (scripts/store_archive.py)
+            with lzma.open(store, "rb") as fin, copy.open("wb") as fout:
+                shutil.copyfileobj(fin, fout, 1 << 20)
+        else:
+            with closing(sqlite3.connect(store)) as src, closing(sqlite3.connect(copy)) as out:
+                src.backup(out)
         with RunStore(copy) as s:
             results, _ = load_results(s)
     return results
@@ -186,7 +193,7 @@ def _where_sweep(bf, rate_of) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--store", default="study-paper/runs.sqlite")
+    ap.add_argument("--store", default="study-paper/runs.sqlite.xz")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-resimulate", action="store_true",
                     help="print what the cache holds; simulate nothing")

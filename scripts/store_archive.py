@@ -5,8 +5,9 @@ Run: ``python scripts/store_archive.py pack study-paper/runs.sqlite`` writes
 study-paper/runs.sqlite.xz`` writes ``study-paper/runs.sqlite`` (refusing to overwrite one
 unless ``--force``).
 
-A study store grows by about 10 MB per seed of ``study --paper``, mostly the figures of each
-simulation as JSON text, which xz shrinks about five times (15 MB to 3.2 MB at seed 0). The
+A study store grows by about 27 MB per seed of ``study --paper`` (about 23,000 simulations
+with their figures as JSON text, and 28,800 iterations), which xz shrinks four to five times
+(seed 0 and the start of seed 1: 32 MB, 6.8 MB as xz). The
 repository keeps the archive only; ``pack`` reads the store through SQLite's backup, so a study
 may be running while it is packed (the archive then holds what was stored at that moment).
 """

@@ -30,16 +30,14 @@ import contextlib
 import hashlib
 import io
 import json
-import lzma
 import os
-import shutil
-import sqlite3
 import statistics
 import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import closing
 from pathlib import Path
+
+from store_archive import copy_store  # this script's folder is on sys.path
 
 from qsatnet.search.baselines import brute_force_trials, equispaced_trials
 
@@ -75,12 +73,7 @@ def _results(store: Path):
 
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / "runs.sqlite"
-        if store.suffix == ".xz":  # the repository's archive (scripts/store_archive.py)
-            with lzma.open(store, "rb") as fin, copy.open("wb") as fout:
-                shutil.copyfileobj(fin, fout, 1 << 20)
-        else:
-            with closing(sqlite3.connect(store)) as src, closing(sqlite3.connect(copy)) as out:
-                src.backup(out)
+        copy_store(store, copy)  # the store itself, or the repository's .xz archive of it
         with RunStore(copy) as s:
             results, _ = load_results(s)
     return results

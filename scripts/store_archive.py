@@ -32,6 +32,17 @@ def _fail(message: str):
     raise SystemExit(2)
 
 
+def copy_store(source: Path, target: Path) -> None:
+    """Write at ``target`` a plain store of ``source``: a run store (read by SQLite's backup,
+    so a writer may be running) or its ``.xz`` archive (decompressed)."""
+    if source.suffix == ".xz":
+        with lzma.open(source, "rb") as fin, target.open("wb") as fout:
+            shutil.copyfileobj(fin, fout, 1 << 20)
+    else:
+        with closing(sqlite3.connect(source)) as src, closing(sqlite3.connect(target)) as out:
+            src.backup(out)
+
+
 def pack(store: Path) -> Path:
     """Write ``store.xz`` from a consistent copy of ``store``; return the archive's path."""
     if not store.is_file():
@@ -39,8 +50,7 @@ def pack(store: Path) -> Path:
     target = store.with_name(store.name + ".xz")
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / store.name
-        with closing(sqlite3.connect(store)) as src, closing(sqlite3.connect(copy)) as out:
-            src.backup(out)
+        copy_store(store, copy)
         partial = target.with_name(target.name + ".part")
         with copy.open("rb") as fin, lzma.open(partial, "wb", preset=PRESET) as fout:
             shutil.copyfileobj(fin, fout, 1 << 20)
@@ -56,8 +66,7 @@ def unpack(archive: Path, force: bool) -> Path:
     if target.exists() and not force:
         _fail(f"{target} exists: add --force to replace it with the archive's store")
     partial = target.with_name(target.name + ".part")
-    with lzma.open(archive, "rb") as fin, partial.open("wb") as fout:
-        shutil.copyfileobj(fin, fout, 1 << 20)
+    copy_store(archive, partial)
     partial.replace(target)
     return target
 

@@ -83,6 +83,31 @@ def test_reused_name_with_other_config_is_an_error(tmp_path):
             optimize(SMALL.replace(step_s=60.0), OptimizeConfig("random", 1, budget=3), store, run="same")
 
 
+def test_a_run_resumes_only_on_its_demand_csvs_content(tmp_path):
+    from qsatnet.simulation import scenario_stations
+
+    names = scenario_stations(SMALL).names
+    path = tmp_path / "pairs.csv"
+    path.write_text(f"station_a,station_b\n{names[0]},{names[1]}\n")
+    sc = SMALL.replace(demand=str(path))
+    cfg = OptimizeConfig("random", 1, budget=2)
+    with RunStore(tmp_path / "d.sqlite") as store:
+        first = optimize(sc, cfg, store, run="pairs")
+        assert optimize(sc, cfg, store, run="pairs").best_rate_epr_per_s == first.best_rate_epr_per_s
+        path.write_text(f"station_a,station_b\n{names[0]},{names[2]}\n")
+        with pytest.raises(QsatnetError, match="differs in: the content of the demand CSV"):
+            optimize(sc, cfg, store, run="pairs")
+        # A run stored before the digest existed resumes on its path, as it did then.
+        config = dict(store.run("pairs").config)
+        assert config.pop("demand_sha256")
+        store._db.execute("UPDATE runs SET config = ? WHERE name = 'pairs'", (json.dumps(config),))
+        store._db.commit()
+        assert optimize(sc, cfg, store, run="pairs").iterations == 2
+        with pytest.raises(QsatnetError, match="no such file"):
+            optimize(sc.replace(demand=str(tmp_path / "gone.csv")), cfg, store, run="gone")
+        assert "gone" not in [r.name for r in store.runs()]
+
+
 def test_not_a_store(tmp_path):
     junk = tmp_path / "junk.sqlite"
     junk.write_text("hello, not a database" * 50)

@@ -23,6 +23,7 @@ With several epochs each figure is the mean of the days' figures, as the rate is
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
 from dataclasses import dataclass
@@ -213,17 +214,27 @@ def _build_demand(demand, weights, altitude_km, min_elevation_deg, stations) -> 
     return Demand(a, b, np.ascontiguousarray(w, dtype=np.float64), demand)
 
 
-def _read_demand_csv(path: str, stations: Stations):
-    """(a, b, weight columns) of a demand CSV: one row per pair, ``station_a,station_b`` plus
-    any numeric weight columns."""
+def _demand_text(path: str) -> str:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise QsatnetError(
             f"demand {shorten(path)}: no such file; give servable, all or a CSV of pairs"
         ) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise QsatnetError(f"demand {shorten(path)} cannot be read: {exc}") from None
+
+
+def demand_digest(path: str) -> str:
+    """SHA-256 of a demand CSV's text: a run's configuration holds it, so that a run resumes
+    only on the pairs and weights it began with, whatever the file's path."""
+    return hashlib.sha256(_demand_text(path).encode("utf-8")).hexdigest()
+
+
+def _read_demand_csv(path: str, stations: Stations):
+    """(a, b, weight columns) of a demand CSV: one row per pair, ``station_a,station_b`` plus
+    any numeric weight columns."""
+    text = _demand_text(path)
     reader = csv.DictReader(io.StringIO(text))
     header = reader.fieldnames or []
     if "station_a" not in header or "station_b" not in header:

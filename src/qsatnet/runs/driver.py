@@ -29,8 +29,8 @@ from qsatnet import figures
 from qsatnet.errors import QsatnetError, shorten
 from qsatnet.figures import check_objective, parse_objectives
 from qsatnet.runs.executors import SerialExecutor
-from qsatnet.runs.store import RunStore
-from qsatnet.scenario import MAX_BUDGET, Scenario, stored_fields
+from qsatnet.runs.store import DEMAND_KEY, RunStore
+from qsatnet.scenario import DEMANDS, MAX_BUDGET, Scenario, stored_fields
 from qsatnet.search.baselines import BASELINES, REFERENCE, baseline_trials
 from qsatnet.search.multi import MULTI_METHODS, make_multi_optimizer, nondominated
 from qsatnet.search.objective import DEFAULT_PENALTY, simulate_design
@@ -228,6 +228,15 @@ def _scenario_identity(scenario: Scenario) -> dict:
     data = scenario.to_dict()
     data.pop("orbits")
     return data
+
+
+def _run_identity(scenario: Scenario) -> dict:
+    """The scenario part of a run's configuration: the scenario, and the digest of its demand
+    CSV's content if its demand is one."""
+    out: dict = {"scenario": _scenario_identity(scenario)}
+    if scenario.demand not in DEMANDS:
+        out[DEMAND_KEY] = figures.demand_digest(scenario.demand)
+    return out
 
 
 def _station_records(stations: Stations) -> list[dict]:
@@ -448,7 +457,7 @@ def optimize(
     # Built before the run is opened, so that bad options fail without leaving a run behind.
     opt = _fresh_optimizer(config, space, penalty)
     name = run or default_run_name(config.method, config.n_planes, scenario.stations, config.seed)
-    full = {"kind": "optimize", "scenario": _scenario_identity(scenario), **config.identity()}
+    full = {"kind": "optimize", **_run_identity(scenario), **config.identity()}
     info = store.open_run(name, config.method, config.n_planes, scenario.stations, config.seed,
                           config.budget, full, _station_records(stations))
     try:
@@ -601,7 +610,7 @@ def baseline(
         raise QsatnetError(f"unknown protocol {shorten(protocol)}; use {' or '.join(PROTOCOLS)}")
     if protocol != "default":
         params["protocol"] = protocol
-    full = {"kind": kind, "scenario": _scenario_identity(scenario), "n_total": n_total, **params}
+    full = {"kind": kind, **_run_identity(scenario), "n_total": n_total, **params}
     store.open_run(name, kind, n_planes, scenario.stations, 0, len(trials), full,
                    _station_records(stations))
     try:

@@ -60,6 +60,9 @@ _TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_st
 BUSY_TIMEOUT_S = 30.0
 # The configuration key that holds the digest of the station list's content.
 STATIONS_KEY = "stations_sha256"
+# The configuration key of the SHA-256 of a demand CSV's bytes (a scenario's ``demand`` that is a
+# path): the path alone would let an edited file resume a run made with the old one.
+DEMAND_KEY = "demand_sha256"
 # Columns later schemas added to a table, with their SQL types, in the order they were added.
 # ``elements``: the JSON of a design's varied elements (RAAN, altitude, phase), NULL for a
 # design of inclinations and counts only. ``figures`` (schema 5): the JSON of every figure of
@@ -179,6 +182,8 @@ def _differences(old: dict, new: dict) -> list[str]:
             continue
         if key == STATIONS_KEY:
             names.append("stations (the station list's names, coordinates or altitudes)")
+        elif key == DEMAND_KEY:
+            names.append("the content of the demand CSV")
         elif isinstance(a, dict) and isinstance(b, dict):
             names += [f"{key}.{k}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
         else:
@@ -579,6 +584,8 @@ class RunStore:
         if row is not None:
             old = _identity(json.loads(row[0]), json.loads(row[1]))
             new = _identity(config, station_list)
+            if DEMAND_KEY not in old:  # stored before the digest existed: its path decides
+                new.pop(DEMAND_KEY, None)
             if old == new:
                 return self.run(name)
             if self.iteration_count(name) > 0:

@@ -7,7 +7,7 @@ unless ``--force``).
 
 A study store grows by about 27 MB per seed of ``study --paper`` (about 23,000 simulations
 with their figures as JSON text, and 28,800 iterations), which xz shrinks four to five times
-(seed 0 and the start of seed 1: 32 MB, 6.8 MB as xz). The
+(seeds 0 and 1 and the start of seed 2: 56 MB, 12.2 MB as xz). The
 repository keeps the archive only; ``pack`` reads the store through SQLite's backup, so a study
 may be running while it is packed (the archive then holds what was stored at that moment).
 """

@@ -60,8 +60,9 @@ _TABLES = frozenset({"meta", "runs", "simulations", "evaluations", "optimizer_st
 BUSY_TIMEOUT_S = 30.0
 # The configuration key that holds the digest of the station list's content.
 STATIONS_KEY = "stations_sha256"
-# The configuration key of the SHA-256 of a demand CSV's bytes (a scenario's ``demand`` that is a
-# path): the path alone would let an edited file resume a run made with the old one.
+# The configuration key of the SHA-256 of a demand CSV's text (a scenario's ``demand`` that is a
+# path; qsatnet.figures.demand_digest): the path alone would let an edited file resume a run
+# made with the old one.
 DEMAND_KEY = "demand_sha256"
 # Columns later schemas added to a table, with their SQL types, in the order they were added.
 # ``elements``: the JSON of a design's varied elements (RAAN, altitude, phase), NULL for a

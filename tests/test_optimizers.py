@@ -212,9 +212,57 @@ def test_declared_penalty_does_not_wreck_the_gp(method):
 
 
 def test_infeasible_points_are_not_proposed_again():
+    # Half the box (x_1 > 0) is infeasible. With this seed the feasible-only mean beats the
+    # incumbent there, so the plain believer (infeasible_target="mean") asked 22 of the 30
+    # points there, 18 of them within 1e-12 of each other. Capped: 8 (4 of the 10 random ones).
     opt = make_optimizer("bo-ei", BRANIN.bounds, seed=1, penalty=PENALTY)
     x = drive(opt, lambda x: np.full(len(x), PENALTY) if x[0, 0] > 0 else -BRANIN(x), 30)
-    assert np.unique(x, axis=0).shape[0] == 30
+    bad = (x[x[:, 0] > 0] - BRANIN.bounds[:, 0]) / np.ptp(BRANIN.bounds, axis=1)
+    assert bad.shape[0] <= 10
+    gaps = np.linalg.norm(bad[:, None, :] - bad[None, :, :], axis=-1)
+    assert gaps[np.triu_indices(bad.shape[0], 1)].min() > 1e-3
+
+
+def _rising_line_with_a_failed_point(**options):
+    """A 1-D BO told y = x at 0, 0.1, ..., 0.6 and a penalised point at 0.7, beyond the best."""
+    opt = make_optimizer("bo-ei", np.array([[0.0, 1.0]]), seed=0, penalty=PENALTY, n_init=2,
+                         **options)
+    x = np.append(np.linspace(0.0, 0.6, 7), 0.7)[:, None]
+    opt.tell(x, np.append(np.linspace(0.0, 0.6, 7), PENALTY))
+    return opt
+
+
+def test_an_infeasible_point_is_no_better_than_the_incumbent_in_the_posterior():
+    at = np.array([[0.7]])
+    post, incumbent = _rising_line_with_a_failed_point().posterior()
+    # Standardised scores; the told points' noise lets the mean stray 1e-3 from the target.
+    assert post.predict(at)[0][0] <= incumbent + 0.01
+    # The plain believer keeps the feasible-only mean there, which the rising line puts half
+    # a standard deviation above the incumbent: the case the cap is for.
+    post, incumbent = _rising_line_with_a_failed_point(infeasible_target="mean").posterior()
+    assert post.predict(at)[0][0] > incumbent + 0.4
+
+
+def test_a_state_pickled_before_the_cap_keeps_the_plain_believer():
+    old = _rising_line_with_a_failed_point()
+    del old.options["infeasible_target"]
+    plain = _rising_line_with_a_failed_point(infeasible_target="mean")
+    grid = np.linspace(0, 1, 11)[:, None]
+    assert np.array_equal(old.posterior()[0].predict(grid)[0],
+                          plain.posterior()[0].predict(grid)[0])
+
+
+@pytest.mark.parametrize("method", ["bo-lcb", "bo-ei"])
+def test_the_cap_changes_nothing_where_every_point_is_feasible(method):
+    runs = [make_optimizer(method, BRANIN.bounds, 3, penalty=PENALTY, infeasible_target=t)
+            for t in ("capped", "mean")]
+    asked = [drive(opt, lambda x: -BRANIN(x), 20, batch=2) for opt in runs]
+    assert np.array_equal(asked[0], asked[1])
+
+
+def test_an_unknown_infeasible_target_is_refused():
+    with pytest.raises(QsatnetError, match="infeasible_target 'zero' should be"):
+        make_optimizer("bo-ei", BRANIN.bounds, 0, infeasible_target="zero")
 
 
 def test_all_infeasible_start_falls_back_to_random():

@@ -510,7 +510,9 @@ class ParEGO(MultiObjectiveOptimizer):
     10-13 of 40 model steps asked failed points (in one run 3 within 1e-6 of an earlier one);
     scoring failed points at the worst f_lambda instead cut that to 0-4 but gave no better
     fronts (hypervolume gaps 0.057-0.107 against 0.066-0.073, 4 seeds at 60 evaluations).
-    BayesianOptimizer itself behaves the same way on a single objective.
+    So the model keeps the plain believer (``infeasible_target="mean"``: its pending points come
+    as NaN too, and capping them would change batches), where the single-objective
+    BayesianOptimizer caps the stand-in at the incumbent by default.
 
     ``ask(n)`` is n consecutive ``ask(1)`` calls (each with its own lambda, the earlier ones
     pending), so a batch is the same points as single asks without tells between them. The
@@ -560,8 +562,9 @@ class ParEGO(MultiObjectiveOptimizer):
 
     def _model(self, seed: int) -> BayesianOptimizer:
         unit = np.column_stack([np.zeros(self.dim), np.ones(self.dim)])
+        # Failed and pending points both come as NaN here, so the plain believer, uncapped.
         return BayesianOptimizer(unit, seed, self.circular, acquisition="ei", n_init=2,
-                                 **self._gp)
+                                 **{"infeasible_target": "mean", **self._gp})
 
     def ask_limit(self) -> int:
         return max(1, self.n_initial - self._n_design_asked)

@@ -491,11 +491,16 @@ class BayesianOptimizer(Optimizer):
 
     Infeasible points: a score ``<= penalty`` (or non-finite) marks an infeasible point. The
     hyperparameters and the standardisation see feasible points only. Infeasible points then
-    enter the posterior with the feasible-only posterior mean as their target (a kriging
-    believer): that leaves the mean unchanged, so a fixed penalty among real scores cannot bend
-    the surface or shrink the lengthscales, but shrinks the variance there, so the acquisition
-    does not propose the same infeasible point again. Without ``penalty`` a penalty score is
-    modelled as a real one; pass the objective's penalty value.
+    enter the posterior with a stand-in target: the feasible-only posterior mean there, capped
+    at the best feasible score (``infeasible_target="capped"``, the default). A fixed penalty
+    among real scores so cannot bend the surface or shrink the lengthscales; the stand-in
+    shrinks the variance there, and the cap keeps an infeasible point from looking better than
+    the incumbent. Without the cap (``"mean"``, the believer of runs stored before the option
+    existed), wherever the mean beats the incumbent the acquisition stays high at and around
+    the infeasible point, and the search keeps asking there: with ``penalty`` allocation at
+    D = 5 (36% of the box infeasible) that made 80-90% of the asks infeasible
+    (``benchmarks/bench_bo_infeasible.py``). Without ``penalty`` a penalty score is modelled
+    as a real one; pass the objective's penalty value.
 
     Angles (``circular``): each enters the GP as the two columns cos(2 pi u) / (2 pi),
     sin(2 pi u) / (2 pi) with one lengthscale (:mod:`qsatnet.search.gp`, tied lengthscales), so
@@ -529,6 +534,7 @@ class BayesianOptimizer(Optimizer):
         "n_local": 256,
         "n_polish": 4,
         "polish_maxiter": 30,
+        "infeasible_target": "capped",
     }
 
     def __init__(self, bounds: np.ndarray, seed: int, circular=None, acquisition: str = "ei",
@@ -538,6 +544,9 @@ class BayesianOptimizer(Optimizer):
             raise QsatnetError(f"acquisition {acquisition!r} should be 'lcb' or 'ei'")
         if self.options["n_init"] < 2:
             raise QsatnetError(f"n_init {self.options['n_init']} should be at least 2")
+        if self.options["infeasible_target"] not in ("capped", "mean"):
+            raise QsatnetError(f"infeasible_target {self.options['infeasible_target']!r} "
+                               "should be 'capped' or 'mean'")
         self.acquisition = acquisition
         self.method = f"bo-{acquisition}"
         self.theta: np.ndarray | None = None
@@ -637,9 +646,14 @@ class BayesianOptimizer(Optimizer):
         ok = self._feasible()
         ys = self._standardised(ok)
         post = GPPosterior(self._embed(self._u[ok]), ys, self.theta, tie=self._tie())
-        extra = self._embed(np.vstack([self._u[~ok], (self._pending - self._low) / self._width]))
+        bad = self._u[~ok]
+        extra = self._embed(np.vstack([bad, (self._pending - self._low) / self._width]))
         if extra.shape[0]:
-            post = post.append(extra, post.predict(extra)[0])
+            target = post.predict(extra)[0]
+            # The state of a run pickled before the option existed has the plain believer.
+            if self.options.get("infeasible_target", "mean") == "capped":
+                target[: bad.shape[0]] = np.minimum(target[: bad.shape[0]], ys.max())
+            post = post.append(extra, target)
         return post, float(ys.max())
 
     def _acq(self, mu, sigma, incumbent):

@@ -223,9 +223,9 @@ def test_infeasible_points_are_not_proposed_again():
     assert gaps[np.triu_indices(bad.shape[0], 1)].min() > 1e-3
 
 
-def _rising_line_with_a_failed_point(**options):
+def _rising_line_with_a_failed_point(method="bo-ei", **options):
     """A 1-D BO told y = x at 0, 0.1, ..., 0.6 and a penalised point at 0.7, beyond the best."""
-    opt = make_optimizer("bo-ei", np.array([[0.0, 1.0]]), seed=0, penalty=PENALTY, n_init=2,
+    opt = make_optimizer(method, np.array([[0.0, 1.0]]), seed=0, penalty=PENALTY, n_init=2,
                          **options)
     x = np.append(np.linspace(0.0, 0.6, 7), 0.7)[:, None]
     opt.tell(x, np.append(np.linspace(0.0, 0.6, 7), PENALTY))
@@ -252,6 +252,17 @@ def test_a_state_pickled_before_the_cap_keeps_the_plain_believer():
                           plain.posterior()[0].predict(grid)[0])
 
 
+def test_lcb_keeps_the_plain_believer_unless_told():
+    grid = np.linspace(0, 1, 11)[:, None]
+
+    def mean(**options):
+        opt = _rising_line_with_a_failed_point("bo-lcb", **options)
+        return opt.posterior()[0].predict(grid)[0]
+
+    assert np.array_equal(mean(), mean(infeasible_target="mean"))
+    assert not np.array_equal(mean(), mean(infeasible_target="capped"))
+
+
 @pytest.mark.parametrize("method", ["bo-lcb", "bo-ei"])
 def test_the_cap_changes_nothing_where_every_point_is_feasible(method):
     runs = [make_optimizer(method, BRANIN.bounds, 3, penalty=PENALTY, infeasible_target=t)
@@ -261,7 +272,7 @@ def test_the_cap_changes_nothing_where_every_point_is_feasible(method):
 
 
 def test_an_unknown_infeasible_target_is_refused():
-    with pytest.raises(QsatnetError, match="infeasible_target 'zero' should be"):
+    with pytest.raises(QsatnetError, match="infeasible_target 'zero' should be 'capped'"):
         make_optimizer("bo-ei", BRANIN.bounds, 0, infeasible_target="zero")
 
 

@@ -491,16 +491,18 @@ class BayesianOptimizer(Optimizer):
 
     Infeasible points: a score ``<= penalty`` (or non-finite) marks an infeasible point. The
     hyperparameters and the standardisation see feasible points only. Infeasible points then
-    enter the posterior with a stand-in target: the feasible-only posterior mean there, capped
-    at the best feasible score (``infeasible_target="capped"``, the default). A fixed penalty
-    among real scores so cannot bend the surface or shrink the lengthscales; the stand-in
-    shrinks the variance there, and the cap keeps an infeasible point from looking better than
-    the incumbent. Without the cap (``"mean"``, the believer of runs stored before the option
-    existed), wherever the mean beats the incumbent the acquisition stays high at and around
-    the infeasible point, and the search keeps asking there: with ``penalty`` allocation at
-    D = 5 (36% of the box infeasible) that made 80-90% of the asks infeasible
-    (``benchmarks/bench_bo_infeasible.py``). Without ``penalty`` a penalty score is modelled
-    as a real one; pass the objective's penalty value.
+    enter the posterior with a stand-in target, the feasible-only posterior mean there (a
+    kriging believer), so a fixed penalty among real scores cannot bend the surface or shrink
+    the lengthscales; the stand-in shrinks the variance there. ``infeasible_target="capped"``
+    caps the stand-in at the best feasible score, ``"mean"`` does not; the default (None) caps
+    for EI and not for LCB. Uncapped, wherever the mean beats the incumbent EI stays positive
+    at zero variance and larger just beside the point, so the search keeps asking there: with
+    the ``penalty`` allocation at D = 5 (36% of the box infeasible) 88% of BO-EI's asks on the
+    real day were infeasible, and 40% capped. LCB's high values come from the variance, so it
+    rarely sits on an infeasible point either way, and the cap did not help it
+    (``benchmarks/bench_bo_infeasible.py``). Runs stored before the option existed resume
+    uncapped. Without ``penalty`` a penalty score is modelled as a real one; pass the
+    objective's penalty value.
 
     Angles (``circular``): each enters the GP as the two columns cos(2 pi u) / (2 pi),
     sin(2 pi u) / (2 pi) with one lengthscale (:mod:`qsatnet.search.gp`, tied lengthscales), so
@@ -534,7 +536,7 @@ class BayesianOptimizer(Optimizer):
         "n_local": 256,
         "n_polish": 4,
         "polish_maxiter": 30,
-        "infeasible_target": "capped",
+        "infeasible_target": None,
     }
 
     def __init__(self, bounds: np.ndarray, seed: int, circular=None, acquisition: str = "ei",
@@ -544,9 +546,9 @@ class BayesianOptimizer(Optimizer):
             raise QsatnetError(f"acquisition {acquisition!r} should be 'lcb' or 'ei'")
         if self.options["n_init"] < 2:
             raise QsatnetError(f"n_init {self.options['n_init']} should be at least 2")
-        if self.options["infeasible_target"] not in ("capped", "mean"):
+        if self.options["infeasible_target"] not in (None, "capped", "mean"):
             raise QsatnetError(f"infeasible_target {self.options['infeasible_target']!r} "
-                               "should be 'capped' or 'mean'")
+                               "should be 'capped', 'mean' or None (capped for EI only)")
         self.acquisition = acquisition
         self.method = f"bo-{acquisition}"
         self.theta: np.ndarray | None = None
@@ -561,6 +563,11 @@ class BayesianOptimizer(Optimizer):
         if self.options["penalty"] is not None:
             ok &= self._y > self.options["penalty"]
         return ok
+
+    def _caps_stand_ins(self) -> bool:
+        # The state of a run pickled before the option existed has the plain believer.
+        target = self.options.get("infeasible_target", "mean")
+        return self.acquisition == "ei" if target is None else target == "capped"
 
     def _standardised(self, ok: np.ndarray) -> np.ndarray:
         y = self._y[ok]
@@ -650,8 +657,7 @@ class BayesianOptimizer(Optimizer):
         extra = self._embed(np.vstack([bad, (self._pending - self._low) / self._width]))
         if extra.shape[0]:
             target = post.predict(extra)[0]
-            # The state of a run pickled before the option existed has the plain believer.
-            if self.options.get("infeasible_target", "mean") == "capped":
+            if self._caps_stand_ins():
                 target[: bad.shape[0]] = np.minimum(target[: bad.shape[0]], ys.max())
             post = post.append(extra, target)
         return post, float(ys.max())

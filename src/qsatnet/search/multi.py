@@ -511,8 +511,8 @@ class ParEGO(MultiObjectiveOptimizer):
     scoring failed points at the worst f_lambda instead cut that to 0-4 but gave no better
     fronts (hypervolume gaps 0.057-0.107 against 0.066-0.073, 4 seeds at 60 evaluations).
     So the model keeps the plain believer (``infeasible_target="mean"``: its pending points come
-    as NaN too, and capping them would change batches), where the single-objective
-    BayesianOptimizer caps the stand-in at the incumbent by default.
+    as NaN too, and capping them would change batches), where a single-objective BO-EI caps
+    the stand-in at the incumbent by default.
 
     ``ask(n)`` is n consecutive ``ask(1)`` calls (each with its own lambda, the earlier ones
     pending), so a batch is the same points as single asks without tells between them. The

@@ -4,8 +4,9 @@ With the published ``penalty`` allocation, a point whose rounded counts do not s
 infeasible (36% of the box at D = 5, 23% at D = 3, none at D = 2). The default BO keeps such
 points out of its fit and enters them in the posterior at a stand-in target. This script runs
 the BO with each stand-in (``capped``: the posterior mean capped at the best feasible score,
-the default for BO-EI; ``mean``: the plain believer, BO-LCB's default) and counts, per run, the asks that were
-infeasible, the asks that repeated a design already scored, and the best score.
+the default for BO-EI; ``mean``: the plain believer, BO-LCB's default) and counts, per run,
+the asks that were infeasible, the asks that repeated a design already scored, and the best
+score.
 
 Objectives:
 
@@ -71,8 +72,9 @@ def one_run(space: DesignSpace, method: str, target: str, seed: int, iterations:
             y = DEFAULT_PENALTY
         else:
             key = design.cache_key()
-            repeats += key in scored
-            if key not in scored:
+            if key in scored:
+                repeats += 1
+            else:
                 scored[key] = score(design, space.n_total)
             y = scored[key]
         best = max(best, y)

@@ -653,14 +653,15 @@ class BayesianOptimizer(Optimizer):
         ok = self._feasible()
         ys = self._standardised(ok)
         post = GPPosterior(self._embed(self._u[ok]), ys, self.theta, tie=self._tie())
-        bad = self._u[~ok]
-        extra = self._embed(np.vstack([bad, (self._pending - self._low) / self._width]))
+        incumbent = float(ys.max())
+        n_bad = int((~ok).sum())
+        extra = self._embed(np.vstack([self._u[~ok], (self._pending - self._low) / self._width]))
         if extra.shape[0]:
             target = post.predict(extra)[0]
             if self._caps_stand_ins():
-                target[: bad.shape[0]] = np.minimum(target[: bad.shape[0]], ys.max())
+                target[:n_bad] = np.minimum(target[:n_bad], incumbent)
             post = post.append(extra, target)
-        return post, float(ys.max())
+        return post, incumbent
 
     def _acq(self, mu, sigma, incumbent):
         if self.acquisition == "lcb":

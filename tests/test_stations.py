@@ -179,6 +179,18 @@ def test_random_land_same_seed_same_stations():
     assert a.source == "random-land(seed=7)"
 
 
+def test_random_land_latitudes_are_correctly_rounded_on_every_cpu():
+    # Latitude is degrees(asin(u)) with the C library's asin, correctly rounded for these draws;
+    # NumPy's AVX-512 arcsin put land-008 of seed 0 one ulp lower (17.512781863204562).
+    s = random_land_stations(100, seed=0)
+    assert s.lat_deg[8] == 17.512781863204566 and s.lon_deg[8] == -8.336404853841742
+    rng = np.random.default_rng(0)
+    sin_lat, lon = rng.uniform(-1.0, 1.0, 4096), rng.uniform(-180.0, 180.0, 4096)
+    where = {x: i for i, x in enumerate(lon)}
+    for lat_deg, lon_deg in zip(s.lat_deg, s.lon_deg):
+        assert lat_deg == np.degrees(math.asin(sin_lat[where[lon_deg]]))
+
+
 def test_random_land_different_seed_different_stations():
     a, b = random_land_stations(100, seed=0), random_land_stations(100, seed=1)
     assert not np.any(np.isclose(a.lat_deg, b.lat_deg) & np.isclose(a.lon_deg, b.lon_deg))

@@ -199,3 +199,53 @@ def test_cli_baseline_of_its_own_d_refuses_another(tmp_path, capsys, kind, words
     assert words in err and "drop --orbits" in err
     with RunStore(store) as s:
         assert s.runs() == []  # refused before any run was opened
+
+
+def _nudged(stations, by_deg):
+    """The stations with every latitude moved by ``by_deg`` (0: one ulp up)."""
+    import numpy as np
+
+    from qsatnet.stations import Stations
+
+    lat = np.asarray(stations.lat_deg, dtype=float)
+    lat = np.nextafter(lat, np.inf) if by_deg == 0 else lat + by_deg
+    records = [dict(r, lat_deg=float(x)) for r, x in zip(stations.to_records(), lat)]
+    return Stations.from_records(records, source=stations.source)
+
+
+def test_study_resumes_on_stored_stations_an_ulp_away(tmp_path, monkeypatch):
+    # A random-land draw made on another CPU can differ by an ulp in latitude (NumPy's AVX-512
+    # arcsin); the study goes on with the stations its store holds, and simulates nothing twice.
+    import qsatnet.runs.driver as driver
+    import qsatnet.study as study
+    from qsatnet.simulation import scenario_stations
+
+    sc = TINY.replace(station_count=12)
+    cfg = StudyConfig(stations=("random-land",), orbits=(1,), methods=("random",), budget=3,
+                      brute_force_step_deg=60.0)
+
+    def stop_in_random(done, total, label):
+        if "random" in label.split()[-1]:
+            raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(study, "scenario_stations", lambda s: _nudged(scenario_stations(s), 0))
+        with pytest.raises(KeyboardInterrupt):
+            run_study(tmp_path, cfg, scenario=sc, progress=stop_in_random)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        stored = store.station_list("reference-random-land")
+        assert store.iteration_count("random-D1-random-land-seed0") == 1
+    fresh = scenario_stations(sc.replace(stations="random-land")).to_records()
+    assert stored != fresh and len(stored) == len(fresh) == 12
+    calls = []
+    real = driver.simulate_design
+    monkeypatch.setattr(driver, "simulate_design", lambda *a: calls.append(a) or real(*a))
+    run_study(tmp_path, cfg, scenario=sc)
+    assert len(calls) == 2 and all(c[1].to_records() == stored for c in calls)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        assert all(store.station_list(r.name) == stored for r in store.runs())
+        assert all(r.status == "finished" for r in store.runs())
+    # Stations that differ by more than the match (1e-9 deg) are refused as before.
+    monkeypatch.setattr(study, "scenario_stations", lambda s: _nudged(scenario_stations(s), 1e-6))
+    with pytest.raises(QsatnetError, match="content of station set 'random-land'"):
+        run_study(tmp_path, cfg, scenario=sc)

@@ -334,7 +334,8 @@ def random_land_stations(
 
     Points are drawn uniform on the sphere in batches of 4096 from
     ``numpy.random.default_rng(seed)``: per batch, 4096 values of sin(latitude) uniform in
-    [-1, 1), then 4096 longitudes uniform in [-180, 180). A point is kept if it is on land
+    [-1, 1) (taken to latitudes by the C library's ``asin``, the same on every CPU), then 4096
+    longitudes uniform in [-180, 180). A point is kept if it is on land
     (:func:`is_on_land`) and its latitude is >= ``min_lat_deg``; the first ``count`` kept points,
     in draw order, are the stations. The batch size is fixed, so the first k stations of a seed
     are the same whatever ``count`` is. With ``uniform = "latlon"`` the latitudes themselves are
@@ -372,7 +373,11 @@ def random_land_stations(
     found = 0
     for _ in range(_MAX_BATCHES):
         if uniform == "area":
-            lat = np.degrees(np.arcsin(rng.uniform(-1.0, 1.0, _BATCH_SIZE)))
+            # The C library's asin, one value at a time: NumPy's vector arcsin can round
+            # differently on CPUs with AVX-512, and a seed must draw the same stations
+            # on every machine.
+            sin_lat = rng.uniform(-1.0, 1.0, _BATCH_SIZE)
+            lat = np.degrees(np.fromiter(map(math.asin, sin_lat), float, _BATCH_SIZE))
         else:
             lat = rng.uniform(-90.0, 90.0, _BATCH_SIZE)
         lon = rng.uniform(-180.0, 180.0, _BATCH_SIZE)

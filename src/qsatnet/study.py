@@ -172,6 +172,37 @@ def reference_run(
     return baseline(scenario, REFERENCE, store, run=run, executor=executor, stations=stations)
 
 
+# Largest difference in latitude or longitude, degrees (about 0.1 mm on the ground), at which a
+# stored station list counts as the same draw as the one made now.
+_STATION_MATCH_DEG = 1e-9
+
+
+def _stations_as_stored(store: RunStore, set_name: str, stations: Stations) -> Stations:
+    """The stations to run a cell of ``set_name`` on: as the study's store holds them, if it can.
+
+    A random-land draw takes sin(latitude) through arcsin, and NumPy's vector arcsin on CPUs with
+    AVX-512 can differ from the correctly rounded one by an ulp, so the same seed drew latitudes
+    one ulp apart on two machines. Where the first stored run of the set has the same names and
+    altitudes as ``stations`` and every position within ``_STATION_MATCH_DEG``, the study goes on
+    with the stored list, so its runs resume (their identity holds the list's digest) and every
+    cell of the set scores the same stations. Otherwise ``stations`` is returned as it is and a
+    stored cell that differs is refused as before.
+    """
+    first = next((info for info in store.runs() if info.stations == set_name), None)
+    if first is None:
+        return stations
+    stored = store.station_list(first.name)
+    current = stations.to_records()
+    if stored == current or len(stored) != len(current):
+        return stations
+    for a, b in zip(stored, current):
+        if (a.get("name") != b["name"] or a.get("altitude_m", 0.0) != b["altitude_m"]
+                or abs(a.get("lat_deg", 1e9) - b["lat_deg"]) > _STATION_MATCH_DEG
+                or abs(a.get("lon_deg", 1e9) - b["lon_deg"]) > _STATION_MATCH_DEG):
+            return stations
+    return Stations.from_records(stored, source=stations.source)
+
+
 def _conflicts(cell: Cell, stored, stored_stations: list[dict], sc: Scenario, stations: Stations,
                config: StudyConfig) -> list[tuple[str, str]]:
     """How a stored cell differs from this study's, as ``(what differs, remedy)`` pairs."""
@@ -281,7 +312,6 @@ def run_study(
     def run_cell(i: int) -> RunSummary:
         cell = grid[i]
         sc = base.replace(stations=cell.stations)
-        stations = scenario_stations(sc)
         label = f"{cell.stations} D={cell.orbits} {cell.method}"
 
         def tick(n, _total, _best):
@@ -297,6 +327,7 @@ def run_study(
             raise _CellStopped(cell.run)
 
         with RunStore(out / "runs.sqlite") as store:
+            stations = _stations_as_stored(store, cell.stations, scenario_stations(sc))
             try:
                 stored = store.run(cell.run)
             except QsatnetError:

@@ -7,7 +7,7 @@ unless ``--force``).
 
 A study store grows by about 27 MB per seed of ``study --paper`` (about 23,000 simulations
 with their figures as JSON text, and 28,800 iterations), which xz shrinks four to five times
-(seeds 0 and 1 and seed 2's population searches: 70 MB, 15.3 MB as xz). The
+(three seeds: 84 MB, 18.2 MB as xz). The
 repository keeps the archive only; ``pack`` reads the store through SQLite's backup, so a study
 may be running while it is packed (the archive then holds what was stored at that moment).
 """

@@ -26,8 +26,12 @@ from qsatnet.simulation import _epoch_constellation, scenario_stations
 from qsatnet.stations import Stations
 
 HOURS = 3600.0
-# The reference day's rate (greedy-backoff) before the sky existed, printed by the code before it.
+# The reference day's rate (greedy-backoff) before the sky existed, printed by the code before it
+# (on a CPU with AVX-512). NumPy's vector maths rounds by CPU, so another machine's day differs
+# in the last digits (3318061.463451362 on an AVX2 one: 1.1e-15 of it): the pin allows a few
+# ulps, and the pairs served and handovers, which a digit cannot move here, stay exact.
 REFERENCE_RATE_BEFORE_SKY = 3318061.4634513585
+ULPS_ACROSS_CPUS = 1e-14
 WITHOUT_SUN = {"epoch": "none", "sky": "night-all-day"}
 
 
@@ -35,9 +39,9 @@ def _short(**kw) -> Scenario:
     return Scenario(duration_s=kw.pop("duration_s", 3 * HOURS), **kw)
 
 
-def test_epoch_none_reproduces_the_model_before_the_sky_to_every_digit():
+def test_epoch_none_reproduces_the_model_before_the_sky():
     r = simulate(Scenario(**WITHOUT_SUN))
-    assert r.rate_epr_per_s == REFERENCE_RATE_BEFORE_SKY
+    assert r.rate_epr_per_s == pytest.approx(REFERENCE_RATE_BEFORE_SKY, rel=ULPS_ACROSS_CPUS, abs=0)
     assert (r.pairs_served, r.handovers) == (208, 273)
     assert r.epochs == ("none",) and r.sky == "night-all-day"
     assert r.station_dark_share is None and r.rate_lost_to_daylight_epr_per_s is None

@@ -180,13 +180,14 @@ _STATION_MATCH_DEG = 1e-9
 def _stations_as_stored(store: RunStore, set_name: str, stations: Stations) -> Stations:
     """The stations to run a cell of ``set_name`` on: as the study's store holds them, if it can.
 
-    A random-land draw takes sin(latitude) through arcsin, and NumPy's vector arcsin on CPUs with
-    AVX-512 can differ from the correctly rounded one by an ulp, so the same seed drew latitudes
-    one ulp apart on two machines. Where the first stored run of the set has the same names and
-    altitudes as ``stations`` and every position within ``_STATION_MATCH_DEG``, the study goes on
-    with the stored list, so its runs resume (their identity holds the list's digest) and every
-    cell of the set scores the same stations. Otherwise ``stations`` is returned as it is and a
-    stored cell that differs is refused as before.
+    Random-land draws made before the latitudes went through the C library's ``asin`` took
+    NumPy's vector arcsin, which on CPUs with AVX-512 can be an ulp off the correctly rounded
+    value, so a store may hold a seed's latitudes one ulp from today's draw. Where the first
+    stored run of the set has the same names and altitudes as ``stations`` and every position
+    within ``_STATION_MATCH_DEG``, the study goes on with the stored list, so its runs resume
+    (their identity holds the list's digest) and every cell of the set scores the same stations.
+    Otherwise ``stations`` is returned as it is and a stored cell that differs is refused as
+    before.
     """
     first = next((info for info in store.runs() if info.stations == set_name), None)
     if first is None:
